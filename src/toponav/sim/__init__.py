@@ -1,0 +1,1 @@
+"""toponav.sim."""
