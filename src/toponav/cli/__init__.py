@@ -1,1 +1,1 @@
-"""toponav.cli."""
+"""The ``toponav`` command."""

@@ -1,1 +1,29 @@
-"""toponav.navigation."""
+"""Navigation: the Navigator protocol and one navigator per method.
+
+Importing this package registers every built-in method in :data:`NAVIGATORS`.
+"""
+
+from toponav.navigation.base import (
+    NAVIGATORS,
+    Goal,
+    Navigator,
+    Prior,
+    StartHint,
+    build_config,
+    make_navigator,
+    register_navigator,
+)
+from toponav.navigation.metric import MetricConfig, MetricNavigator
+
+__all__ = [
+    "NAVIGATORS",
+    "Goal",
+    "MetricConfig",
+    "MetricNavigator",
+    "Navigator",
+    "Prior",
+    "StartHint",
+    "build_config",
+    "make_navigator",
+    "register_navigator",
+]

@@ -1,0 +1,199 @@
+"""The ``toponav`` command line.
+
+Every user mistake ends as one ``error: ...`` line on stderr and exit code 2;
+a run whose tasks did not all succeed exits 1.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+import toponav
+from toponav.core.errors import ToponavError
+
+app = typer.Typer(
+    name="toponav",
+    help="Robot navigation on maps that are not metrically right: run scenarios, compare methods.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+worlds_app = typer.Typer(help="The bundled simulated worlds.", no_args_is_help=True)
+app.add_typer(worlds_app, name="worlds")
+
+console = Console()
+err_console = Console(stderr=True)
+
+DEMO_WORLD = "office-loop"
+DEMO_SCENARIO = "demo.yaml"
+
+
+def _version(value: bool) -> None:
+    if value:
+        console.print(f"toponav {toponav.__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version and exit.")
+    ] = False,
+) -> None:
+    """toponav: navigation on floor plans, sketches, teach runs and place graphs."""
+
+
+def _summary_table(result) -> Table:
+    s = result.summary()
+    table = Table(title=f"{result.scenario.name} · method {result.scenario.method}")
+    for col in ("leg", "tasks", "success"):
+        table.add_column(col, justify="right" if col != "leg" else "left")
+    for leg, g in s["per_leg"].items():
+        table.add_row(leg, str(g["tasks"]), f"{100 * g['success_rate']:.0f} %")
+    mt = s["mean_time_s"]
+    ml = s["mean_path_length_m"]
+    table.add_section()
+    table.add_row("all", str(s["tasks"]), f"{100 * s['success_rate']:.1f} %")
+    table.caption = (
+        f"mean time {mt:.1f} s · mean path {ml:.1f} m · " if mt is not None else ""
+    ) + f"collisions {s['collisions']} · failures {s['failures_by_reason'] or 'none'}"
+    return table
+
+
+def _run_with_progress(scenario, workers: Optional[int]):
+    from toponav.eval.runner import run_scenario
+
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("trials"),
+        TimeElapsedColumn(),
+        console=console,
+        transient=False,
+    ) as progress:
+        bar = progress.add_task(f"{scenario.name} ({scenario.method})", total=len(scenario.seeds))
+
+        def done(trial) -> None:
+            ok = sum(r["success"] for r in trial.records)
+            progress.console.print(f"  seed {trial.seed}: {ok}/{len(trial.records)} tasks succeeded")
+            progress.advance(bar)
+
+        return run_scenario(scenario, workers=workers, on_trial=done)
+
+
+@app.command()
+def run(
+    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
+    trials: Annotated[Optional[int], typer.Option(help="Number of trials (seeds SEED..SEED+N-1).")] = None,
+    method: Annotated[Optional[str], typer.Option(help="Navigation method, overriding the scenario's.")] = None,
+    json_out: Annotated[Optional[Path], typer.Option("--json", help="Write the results JSON here.")] = None,
+    report: Annotated[Optional[Path], typer.Option(help="Write report.md, PNGs and results.json here.")] = None,
+    workers: Annotated[Optional[int], typer.Option(help="Worker processes (default: all cores).")] = None,
+    seed: Annotated[Optional[int], typer.Option(help="First seed.")] = None,
+) -> None:
+    """Run a scenario: every trial and task, with a summary table; exit 1 unless all tasks succeed."""
+    from toponav.eval.report import write_report, write_results_json
+    from toponav.eval.scenario import load_scenario
+
+    if workers is not None and workers < 1:
+        raise ToponavError(f"--workers: expected >= 1, got {workers}")
+    sc = load_scenario(scenario).with_overrides(method=method, trials=trials, seed=seed)
+    result = _run_with_progress(sc, workers)
+    console.print(_summary_table(result))
+    if json_out is not None:
+        write_results_json(result, json_out)
+        console.print(f"results: {json_out}")
+    if report is not None:
+        write_report(result, report)
+        console.print(f"report: {report / 'report.md'}")
+    s = result.summary()
+    raise typer.Exit(0 if s["succeeded"] == s["tasks"] else 1)
+
+
+@app.command()
+def demo(
+    out: Annotated[Path, typer.Option(help="Where to write the report.")] = Path("toponav-demo"),
+    workers: Annotated[Optional[int], typer.Option(help="Worker processes (default: all cores).")] = None,
+) -> None:
+    """Run the bundled demo: the metric baseline across an office, end to end."""
+    from toponav.eval.report import write_report
+    from toponav.eval.scenario import load_scenario
+    from toponav.sim.worlds import world_path
+
+    t0 = time.perf_counter()
+    path = world_path(DEMO_WORLD) / DEMO_SCENARIO
+    sc = load_scenario(path)
+    console.print(
+        f"[bold]toponav demo[/bold]: world [cyan]{DEMO_WORLD}[/cyan], method [cyan]{sc.method}[/cyan], "
+        f"{len(sc.seeds)} trials x {len(sc.tasks)} tasks ({' -> '.join([sc.start_hint.place or 'start', *sc.tasks])})"
+    )
+    result = _run_with_progress(sc, workers)
+    console.print(_summary_table(result))
+    write_report(result, out)
+    console.print(
+        f"report: [green]{out / 'report.md'}[/green], trajectories: {out}/trajectory_seed*.png, "
+        f"results: {out / 'results.json'}  ({time.perf_counter() - t0:.1f} s)"
+    )
+    s = result.summary()
+    raise typer.Exit(0 if s["succeeded"] == s["tasks"] else 1)
+
+
+@worlds_app.command("list")
+def worlds_list() -> None:
+    """List the bundled worlds."""
+    from toponav.sim.worlds import list_worlds
+
+    table = Table(title="bundled worlds")
+    table.add_column("name")
+    table.add_column("description")
+    for info in list_worlds():
+        table.add_row(info.name, info.description)
+    console.print(table)
+
+
+@worlds_app.command("export")
+def worlds_export(
+    name: Annotated[str, typer.Argument(help="World name (see `toponav worlds list`).")],
+    dest: Annotated[Path, typer.Argument(help="Folder to write the ROS maps and scenario.yaml into.")],
+) -> None:
+    """Write a bundled world as ROS map files (world, plan), places.yaml and scenario.yaml."""
+    from toponav.sim.worlds import export_world
+
+    written = export_world(name, dest)
+    for p in written:
+        console.print(str(p))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: run the app, turning toponav errors into one clear line."""
+    try:
+        rc = app(args=argv, standalone_mode=False)
+    except ToponavError as err:
+        err_console.print(f"[red]error:[/red] {err}", highlight=False, soft_wrap=True)
+        return 2
+    except typer.Exit as ex:
+        return ex.exit_code
+    except (typer.Abort, KeyboardInterrupt):
+        err_console.print("aborted")
+        return 130
+    except Exception as err:  # click usage errors
+        import click
+
+        if isinstance(err, click.exceptions.ClickException):
+            err.show()
+            return err.exit_code
+        raise
+    return rc if isinstance(rc, int) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,258 @@
+"""Run a scenario: trials x tasks, each trial a closed loop of simulator and navigator.
+
+Every trial is independent and seeded: the simulator and the navigator get
+their own random streams from the trial's seed, so the same scenario and seed
+give the same records bit for bit, in any worker process, in any order.
+Trials run in parallel worker processes.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from toponav.core.rng import spawn_rngs
+from toponav.core.se2 import distance
+from toponav.core.types import NavState
+from toponav.eval.metrics import summarize
+from toponav.eval.scenario import Scenario
+from toponav.navigation import make_navigator
+from toponav.sim.simulator import Simulator
+from toponav.sim.world import World
+
+#: Particles kept per snapshot for plots.
+SNAPSHOT_PARTICLES = 300
+
+
+@dataclass
+class Snapshot:
+    """The navigator's belief at one instant: time [s] and particles ``(K, 3)`` in the map frame."""
+
+    t: float
+    particles: np.ndarray
+
+
+@dataclass
+class TrialResult:
+    """One trial: its task records and what the plots need.
+
+    ``truth`` is ``(K, 3)`` ``T_world_base`` per step; ``estimate`` is ``(K, 3)``
+    ``T_map_base`` (NaN where the navigator had none); ``task_index`` ``(K,)``
+    tells which task each step belonged to.
+    """
+
+    seed: int
+    records: list[dict[str, Any]]
+    truth: np.ndarray
+    estimate: np.ndarray
+    task_index: np.ndarray
+    snapshots: list[Snapshot] = field(default_factory=list)
+    collisions: list[tuple[float, float, float]] = field(default_factory=list)
+
+
+def _subsample(particles: np.ndarray, rng_seed: int) -> np.ndarray:
+    p = np.asarray(particles)
+    if len(p) <= SNAPSHOT_PARTICLES:
+        return p.copy()
+    idx = np.random.default_rng(rng_seed).choice(len(p), SNAPSHOT_PARTICLES, replace=False)
+    return p[np.sort(idx)].copy()
+
+
+def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> TrialResult:
+    """Run every task of ``scenario`` in order with one seed.
+
+    A task succeeds when the true position comes within ``success_radius`` of
+    the goal's world position before the time limit, without a collision.
+    Failure reasons: ``collision``, ``timeout``, ``stopped_short`` (the
+    navigator declared success elsewhere) or the navigator's own reason.
+    """
+    world = world if world is not None else World(scenario.world)
+    sim_rng, nav_rng = spawn_rngs(seed, 2)
+    sim = Simulator(world, scenario.robot, scenario.start_world, sim_rng, dt=scenario.dt)
+    nav = make_navigator(scenario.method, scenario.robot, scenario.params, nav_rng)
+
+    truth: list[np.ndarray] = []
+    est: list[np.ndarray] = []
+    task_of_step: list[int] = []
+    snapshots: list[Snapshot] = []
+    records: list[dict[str, Any]] = []
+    nan3 = np.full(3, np.nan)
+    from_place = scenario.start_hint.place or "start"
+    max_steps = int(np.ceil(scenario.time_per_task_s / scenario.dt))
+
+    for ti, task in enumerate(scenario.tasks):
+        goal = scenario.goal(task)
+        goal_world = scenario.places[task].world
+        if ti == 0:
+            nav.reset(scenario.prior, scenario.start_hint, goal)
+        else:
+            nav.set_goal(goal)
+        t0 = sim.t
+        start_xy = sim.truth[:2].copy()
+        travelled0 = sim.distance_travelled
+        coll0 = sim.collision_count
+        loc_err: list[float] = []
+        success, reason = False, "timeout"
+        snap_at = {0, max(1, int(2.0 / scenario.dt))}
+        for k in range(max_steps):
+            obs = sim.observe()
+            cmd = nav.step(obs)
+            e = nav.estimate()
+            sim.step(cmd)
+            truth.append(sim.truth.copy())
+            est.append(nan3 if e is None else np.asarray(e, dtype=np.float64))
+            task_of_step.append(ti)
+            if scenario.same_frame and e is not None:
+                loc_err.append(float(distance(e, sim.truth)))
+            if k in snap_at:
+                parts = nav.telemetry().get("particles")
+                if parts is not None:
+                    snapshots.append(Snapshot(sim.t, _subsample(parts, seed * 1000 + len(snapshots))))
+            if sim.collision_count > coll0:
+                reason = "collision"
+                break
+            if distance(sim.truth, goal_world) <= scenario.success_radius:
+                success, reason = True, ""
+                break
+            status = nav.status
+            if status.state is NavState.FAILED:
+                reason = status.reason.split(":", 1)[0] or "failed"
+                break
+            if status.state is NavState.SUCCEEDED:
+                reason = "stopped_short"
+                break
+        parts = nav.telemetry().get("particles")
+        if parts is not None:
+            snapshots.append(Snapshot(sim.t, _subsample(parts, seed * 1000 + len(snapshots))))
+        rec: dict[str, Any] = {
+            "trial": int(seed),
+            "seed": int(seed),
+            "task": ti,
+            "from": from_place,
+            "goal": task,
+            "success": success,
+            "reason": reason,
+            "time_s": round(float(sim.t - t0), 6),
+            "path_length_m": float(sim.distance_travelled - travelled0),
+            "straight_line_m": float(distance(start_xy, goal_world)),
+            "final_distance_m": float(distance(sim.truth, goal_world)),
+            "collisions": int(sim.collision_count - coll0),
+        }
+        if loc_err:
+            rec["localization_error_mean_m"] = float(np.mean(loc_err))
+            rec["localization_error_max_m"] = float(np.max(loc_err))
+        figs = nav.figures()
+        if figs:
+            rec["method"] = {k: float(v) for k, v in sorted(figs.items())}
+        records.append(rec)
+        from_place = task
+
+    def _stack(rows: list[np.ndarray]) -> np.ndarray:
+        return np.array(rows, dtype=np.float64).reshape(-1, 3)
+
+    return TrialResult(
+        seed=int(seed),
+        records=records,
+        truth=_stack(truth),
+        estimate=_stack(est),
+        task_index=np.array(task_of_step, dtype=np.int32),
+        snapshots=snapshots,
+        collisions=list(sim.collisions),
+    )
+
+
+# -- parallel execution --------------------------------------------------------------------
+_WORKER_SCENARIO: Scenario | None = None
+_WORKER_WORLD: World | None = None
+
+
+def _init_worker(scenario: Scenario) -> None:
+    global _WORKER_SCENARIO, _WORKER_WORLD
+    _WORKER_SCENARIO = scenario
+    _WORKER_WORLD = World(scenario.world)
+
+
+def _run_in_worker(seed: int) -> TrialResult:
+    assert _WORKER_SCENARIO is not None
+    return run_trial(_WORKER_SCENARIO, seed, _WORKER_WORLD)
+
+
+@dataclass
+class RunResult:
+    """All trials of a scenario run, ordered by seed."""
+
+    scenario: Scenario
+    trials: list[TrialResult]
+
+    @property
+    def records(self) -> list[dict[str, Any]]:
+        return [r for t in self.trials for r in t.records]
+
+    def summary(self) -> dict[str, Any]:
+        return summarize(self.records)
+
+    def to_json(self) -> dict[str, Any]:
+        """The results document: scenario, method, seeds, summary and one record per (trial, task)."""
+        sc = self.scenario
+        return {
+            "format": "toponav.results",
+            "version": 1,
+            "scenario": sc.name,
+            "scenario_file": str(sc.path.name),
+            "method": sc.method,
+            "params": sc.params,
+            "seeds": [t.seed for t in self.trials],
+            "tasks": list(sc.tasks),
+            "success_radius_m": sc.success_radius,
+            "summary": self.summary(),
+            "records": self.records,
+        }
+
+
+def default_workers() -> int:
+    """All cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def run_scenario(
+    scenario: Scenario,
+    *,
+    workers: int | None = None,
+    on_trial: Callable[[TrialResult], None] | None = None,
+) -> RunResult:
+    """Run every seed of ``scenario``; ``workers`` processes (default: all cores).
+
+    ``on_trial`` is called in the parent process as each trial finishes (in
+    completion order); the result lists trials by seed.
+    """
+    seeds = list(scenario.seeds)
+    n_workers = min(workers or default_workers(), len(seeds))
+    results: dict[int, TrialResult] = {}
+    if n_workers <= 1:
+        world = World(scenario.world)
+        for s in seeds:
+            res = run_trial(scenario, s, world)
+            results[s] = res
+            if on_trial:
+                on_trial(res)
+    else:
+        ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
+        with ProcessPoolExecutor(
+            max_workers=n_workers, mp_context=ctx, initializer=_init_worker, initargs=(scenario,)
+        ) as pool:
+            futures = {pool.submit(_run_in_worker, s): s for s in seeds}
+            for fut in as_completed(futures):
+                res = fut.result()
+                results[futures[fut]] = res
+                if on_trial:
+                    on_trial(res)
+    return RunResult(scenario, [results[s] for s in seeds])

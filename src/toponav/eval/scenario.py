@@ -1,0 +1,356 @@
+"""Scenario files: the contract between users, the CLI and the evaluation.
+
+A scenario is one YAML file (see ``docs/scenarios.md``); paths in it are
+relative to the file. :func:`load_scenario` validates it and loads its maps;
+every mistake is reported as one :class:`~toponav.core.errors.ScenarioError`
+line naming the file, the field and what was expected.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from toponav.core.errors import ConfigError, MapFormatError, ScenarioError, ToponavError
+from toponav.core.types import LidarSpec, RobotSpec
+from toponav.io.ros_map import load_ros_map
+from toponav.maps.grid import OccupancyGrid
+from toponav.navigation import NAVIGATORS
+from toponav.navigation.base import Goal, Prior, StartHint
+
+PRIOR_KINDS = ("floorplan", "sketch", "grid", "teach")
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class LidarModel(_Model):
+    beams: int = Field(360, ge=1)
+    fov_deg: float = Field(270.0, gt=0, le=360)
+    max_range: float = Field(10.0, gt=0)
+    min_range: float = Field(0.05, ge=0)
+    range_noise: float = Field(0.01, ge=0)
+    dropout_prob: float = Field(0.0, ge=0, le=1)
+    max_range_prob: float = Field(0.0, ge=0, le=1)
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+class RobotModel(_Model):
+    radius: float = Field(0.25, gt=0)
+    max_speed: float = Field(0.6, gt=0)
+    max_angular_speed: float = Field(1.5, gt=0)
+    max_accel: float = Field(1.0, gt=0)
+    max_angular_accel: float = Field(3.0, gt=0)
+    odom_noise: tuple[float, float, float, float] = (0.05, 0.01, 0.05, 0.01)
+    lidar: LidarModel = LidarModel()
+
+    def spec(self) -> RobotSpec:
+        lidar = self.lidar
+        return RobotSpec(
+            radius=self.radius,
+            max_speed=self.max_speed,
+            max_angular_speed=self.max_angular_speed,
+            max_accel=self.max_accel,
+            max_angular_accel=self.max_angular_accel,
+            odom_alphas=tuple(self.odom_noise),
+            lidar=LidarSpec(
+                beams=lidar.beams,
+                fov_deg=lidar.fov_deg,
+                max_range=lidar.max_range,
+                min_range=lidar.min_range,
+                range_noise=lidar.range_noise,
+                dropout_prob=lidar.dropout_prob,
+                max_range_prob=lidar.max_range_prob,
+                T_base_laser=tuple(lidar.offset),
+            ),
+        )
+
+
+class WorldModel(_Model):
+    map: str
+
+
+class PriorModel(_Model):
+    model_config = ConfigDict(extra="allow", frozen=True)
+    kind: Literal["floorplan", "sketch", "grid", "teach"]
+    map: str | None = None
+    topomap: str | None = None
+
+
+class PlaceModel(_Model):
+    prior: tuple[float, float]
+    world: tuple[float, float]
+
+
+class StartModel(_Model):
+    place: str | None = None
+    theta: float = 0.0
+    world: tuple[float, float, float] | None = None
+    prior: tuple[float, float, float] | None = None
+    std: tuple[float, float, float] = (0.2, 0.2, 0.1)
+    known: bool = True
+
+    @field_validator("std")
+    @classmethod
+    def _std_positive(cls, v):
+        if any(s < 0 for s in v):
+            raise ValueError("standard deviations must be >= 0")
+        return v
+
+
+class LimitsModel(_Model):
+    time_per_task_s: float = Field(600.0, gt=0)
+
+
+class ScenarioModel(_Model):
+    name: str
+    world: WorldModel
+    prior: PriorModel
+    places: dict[str, PlaceModel] = {}
+    start: StartModel
+    tasks: list[str] = Field(min_length=1)
+    method: str = "metric"
+    params: dict[str, Any] = {}
+    robot: RobotModel = RobotModel()
+    trials: int = Field(10, ge=1)
+    seeds: list[int] | None = None
+    limits: LimitsModel = LimitsModel()
+    success_radius: float = Field(1.0, gt=0)
+    dt: float = Field(0.1, gt=0, le=1.0)
+    description: str = ""
+
+
+def _format_validation_error(path: Path, err: ValidationError) -> str:
+    first = err.errors()[0]
+    loc = ".".join(str(p) for p in first["loc"]) or "(top level)"
+    msg = first["msg"]
+    if first["type"] == "missing":
+        msg = "required field is missing"
+    elif first["type"] == "extra_forbidden":
+        msg = "unknown field"
+    elif "input" in first and first["type"] != "missing":
+        msg = f"{msg} (got {first['input']!r})"
+    more = len(err.errors()) - 1
+    tail = f" (and {more} more problem{'s' if more > 1 else ''})" if more else ""
+    return f"{path}: {loc}: {msg}{tail}"
+
+
+@dataclass(frozen=True, eq=False)
+class Place:
+    """A named place with its position in both frames, ``(2,)`` [m] each."""
+
+    name: str
+    prior: np.ndarray
+    world: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A validated scenario with its maps loaded.
+
+    ``start_world`` is the true start pose ``T_world_base``; ``start_hint`` is
+    what the navigator is told (map frame).
+    """
+
+    name: str
+    path: Path
+    model: ScenarioModel
+    world: OccupancyGrid
+    prior: Prior
+    places: dict[str, Place]
+    start_world: np.ndarray
+    start_hint: StartHint
+    tasks: tuple[str, ...]
+    method: str
+    params: dict[str, Any]
+    robot: RobotSpec
+    seeds: tuple[int, ...]
+    time_per_task_s: float
+    success_radius: float
+    dt: float
+    same_frame: bool
+    extras: dict[str, Any] = field(default_factory=dict)
+
+    def goal(self, task: str) -> Goal:
+        """The navigator's view of a task: the place's prior-frame position."""
+        return Goal(position=self.places[task].prior, name=task)
+
+    def with_overrides(
+        self,
+        *,
+        method: str | None = None,
+        trials: int | None = None,
+        seed: int | None = None,
+        params: dict[str, Any] | None = None,
+    ) -> Scenario:
+        """A copy with the CLI's overrides: method, number of trials, first seed, params."""
+        seeds = self.seeds
+        if trials is not None or seed is not None:
+            n = trials if trials is not None else len(seeds)
+            first = seed if seed is not None else (seeds[0] if seeds else 0)
+            if n < 1:
+                raise ScenarioError(f"{self.path}: trials: expected >= 1, got {n}")
+            seeds = tuple(range(first, first + n))
+        new_method = method or self.method
+        if new_method not in NAVIGATORS:
+            raise ScenarioError(
+                f"unknown method {new_method!r}; known: {', '.join(NAVIGATORS.names())}"
+            )
+        new_params = self.params if params is None else params
+        if method and method != self.method and params is None:
+            new_params = {}
+        return replace(self, method=new_method, seeds=seeds, params=new_params)
+
+
+def _resolve(base: Path, rel: str) -> Path:
+    p = Path(rel).expanduser()
+    return p if p.is_absolute() else (base / p)
+
+
+def _load_map(path: Path, field_name: str, scenario_path: Path) -> OccupancyGrid:
+    try:
+        return load_ros_map(path)
+    except MapFormatError as err:
+        raise ScenarioError(f"{scenario_path}: {field_name}: {err}") from None
+
+
+def _check_on_free(grid: OccupancyGrid, xy: np.ndarray, where: str, path: Path) -> None:
+    if not bool(grid.is_free(np.asarray(xy, dtype=np.float64)[None, :2])[0]):
+        raise ScenarioError(
+            f"{path}: {where}: ({xy[0]:.2f}, {xy[1]:.2f}) is not on a free cell of the map"
+        )
+
+
+def load_scenario(path: str | Path, *, check_places: bool = True) -> Scenario:
+    """Read, validate and load a scenario YAML file.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file, the field and what was expected.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"{path}: scenario file not found")
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ScenarioError(f"{path}: not valid YAML{where}") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ScenarioError(f"{path}: cannot read: {err}") from None
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{path}: expected a mapping of scenario fields at the top level")
+    try:
+        model = ScenarioModel.model_validate(raw)
+    except ValidationError as err:
+        raise ScenarioError(_format_validation_error(path, err)) from None
+    return scenario_from_model(model, path, check_places=check_places)
+
+
+def scenario_from_model(model: ScenarioModel, path: Path, *, check_places: bool = True) -> Scenario:
+    """Resolve a validated model into a :class:`Scenario` (loads the maps)."""
+    base = path.parent
+    world_path = _resolve(base, model.world.map)
+    world = _load_map(world_path, "world.map", path)
+
+    prior_grid = None
+    prior_path = None
+    if model.prior.map is not None:
+        prior_path = _resolve(base, model.prior.map)
+        prior_grid = world if prior_path.resolve() == world_path.resolve() else _load_map(
+            prior_path, "prior.map", path
+        )
+    elif model.prior.kind in ("floorplan", "sketch", "grid"):
+        raise ScenarioError(f"{path}: prior.map: required for prior kind {model.prior.kind!r}")
+
+    places: dict[str, Place] = {}
+    for name, pm in model.places.items():
+        places[name] = Place(name, np.array(pm.prior, dtype=np.float64), np.array(pm.world, dtype=np.float64))
+        if check_places:
+            _check_on_free(world, places[name].world, f"places.{name}.world", path)
+
+    for i, task in enumerate(model.tasks):
+        if task not in places:
+            known = ", ".join(sorted(places)) or "none"
+            raise ScenarioError(f"{path}: tasks[{i}]: unknown place {task!r}; known: {known}")
+
+    st = model.start
+    if st.place is not None:
+        if st.place not in places:
+            known = ", ".join(sorted(places)) or "none"
+            raise ScenarioError(f"{path}: start.place: unknown place {st.place!r}; known: {known}")
+        if st.world is not None or st.prior is not None:
+            raise ScenarioError(f"{path}: start: give either place (+ theta) or world and prior poses")
+        start_world = np.array([*places[st.place].world, st.theta], dtype=np.float64)
+        start_prior = np.array([*places[st.place].prior, st.theta], dtype=np.float64)
+    else:
+        if st.world is None or st.prior is None:
+            raise ScenarioError(f"{path}: start: expected place (+ theta), or both world and prior poses")
+        start_world = np.array(st.world, dtype=np.float64)
+        start_prior = np.array(st.prior, dtype=np.float64)
+    if check_places:
+        _check_on_free(world, start_world, "start (world)", path)
+
+    if model.method not in NAVIGATORS:
+        raise ScenarioError(
+            f"{path}: method: unknown method {model.method!r}; known: {', '.join(NAVIGATORS.names())}"
+        )
+
+    try:
+        robot = model.robot.spec()
+    except ConfigError as err:
+        raise ScenarioError(f"{path}: robot: {err}") from None
+
+    extras: dict[str, Any] = dict(model.prior.model_extra or {})
+    if model.prior.topomap is not None:
+        extras["topomap_path"] = _resolve(base, model.prior.topomap)
+    prior = Prior(
+        kind=model.prior.kind,
+        grid=prior_grid,
+        places={n: p.prior for n, p in places.items()},
+        extras=extras,
+    )
+    seeds = tuple(model.seeds) if model.seeds else tuple(range(model.trials))
+    same_frame = prior_path is not None and prior_path.resolve() == world_path.resolve()
+    hint = StartHint(
+        pose=start_prior if st.known else None, std=tuple(st.std), place=st.place
+    )
+    return Scenario(
+        name=model.name,
+        path=path,
+        model=model,
+        world=world,
+        prior=prior,
+        places=places,
+        start_world=start_world,
+        start_hint=hint,
+        tasks=tuple(model.tasks),
+        method=model.method,
+        params=dict(model.params),
+        robot=robot,
+        seeds=seeds,
+        time_per_task_s=model.limits.time_per_task_s,
+        success_radius=model.success_radius,
+        dt=model.dt,
+        same_frame=same_frame,
+    )
+
+
+__all__ = [
+    "PRIOR_KINDS",
+    "Place",
+    "Scenario",
+    "ScenarioError",
+    "ScenarioModel",
+    "ToponavError",
+    "load_scenario",
+    "scenario_from_model",
+]

@@ -1,0 +1,111 @@
+"""Euclidean distance fields and the likelihood field of a grid.
+
+:func:`distance_field` is the exact Euclidean distance transform of a mask,
+in metres between cell centres. OpenCV's ``distanceTransform`` with
+``DIST_L2`` / ``DIST_MASK_PRECISE`` is exact (Felzenszwalb-Huttenlocher) and
+about twenty times faster than ``scipy.ndimage.distance_transform_edt``, but
+returns float32; the squared distance between two cell centres is an
+integer, so rounding the squared float32 result recovers the exact float64
+distance wherever that integer is below 2**22 (distances under ~2000 cells).
+Beyond that the SciPy transform is used.
+
+:class:`LikelihoodField` is the distance-to-nearest-obstacle map of an
+:class:`~toponav.maps.grid.OccupancyGrid`, clipped at ``max_dist`` as in
+AMCL's ``laser_likelihood_max_dist``: occupied cells are the obstacles,
+unknown cells are not.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from scipy import ndimage
+
+from toponav.core.errors import ConfigError
+from toponav.maps.grid import GridGeometry, OccupancyGrid
+
+# Largest distance [cells] below which the rounded squared float32 distance
+# is unambiguous: the float32 relative error 2**-24 on d gives an error of
+# about d**2 * 2**-23 on d**2, which must stay under 0.5.
+_EXACT_CELLS = 1800.0
+
+
+def distance_field(mask, resolution: float) -> np.ndarray:
+    """Distance [m] from every cell centre to the nearest True cell centre.
+
+    Parameters
+    ----------
+    mask
+        ``(rows, cols)`` bool: the targets (obstacles).
+    resolution
+        Cell side [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(rows, cols)`` float64 [m]; 0 on True cells, ``+inf`` everywhere
+        when the mask holds no True cell.
+    """
+    m = np.asarray(mask, dtype=bool)
+    if m.ndim != 2:
+        raise ValueError(f"mask must be 2-D (rows, cols), got shape {m.shape}")
+    if not (resolution > 0 and np.isfinite(resolution)):
+        raise ConfigError(f"resolution must be a positive number, got {resolution!r}")
+    if m.size == 0:
+        return np.zeros(m.shape, dtype=np.float64)
+    if not m.any():
+        return np.full(m.shape, np.inf, dtype=np.float64)
+    # distanceTransform measures to the nearest zero pixel.
+    src = np.ascontiguousarray((~m).astype(np.uint8))
+    d32 = cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    if float(d32.max()) < _EXACT_CELLS:
+        d = np.sqrt(np.rint(np.square(d32, dtype=np.float64)))
+    else:
+        d = ndimage.distance_transform_edt(~m)
+    d *= float(resolution)
+    return d
+
+
+class LikelihoodField:
+    """Distance from each cell to the nearest occupied cell, clipped at ``max_dist``.
+
+    Parameters
+    ----------
+    grid
+        The map; its occupied cells are the obstacles (unknown cells are not).
+    max_dist
+        Clip distance [m] (AMCL's ``laser_likelihood_max_dist``).
+
+    Attributes
+    ----------
+    geometry : GridGeometry
+        The grid's geometry.
+    dist : numpy.ndarray
+        ``(rows, cols)`` float32, C-contiguous, read-only: distance [m] in
+        ``[0, max_dist]``.
+    max_dist : float
+        The clip distance [m]; also the distance reported off the map.
+    """
+
+    def __init__(self, grid: OccupancyGrid, max_dist: float = 2.0) -> None:
+        if not (max_dist > 0 and np.isfinite(max_dist)):
+            raise ConfigError(f"max_dist must be a positive number, got {max_dist!r}")
+        self.geometry: GridGeometry = grid.geometry
+        self.max_dist = float(max_dist)
+        d = distance_field(grid.occupied, grid.resolution)
+        dist = np.ascontiguousarray(np.minimum(d, self.max_dist), dtype=np.float32)
+        dist.setflags(write=False)
+        self.dist: np.ndarray = dist
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.geometry.shape
+
+    def distance_at(self, p_map) -> np.ndarray:
+        """Clipped obstacle distance [m] at map points ``(..., 2)``; ``max_dist`` off the map."""
+        cells = self.geometry.world_to_cell(p_map)
+        inside = self.geometry.contains(cells)
+        out = np.full(inside.shape, self.max_dist, dtype=np.float64)
+        rc = cells[inside]
+        out[inside] = self.dist[rc[:, 0], rc[:, 1]]
+        return out

@@ -1,0 +1,79 @@
+"""Kernels of the simulator's collision checks (pure functions on arrays).
+
+The clearance field is kept on the grid's *vertices* (cell corners): the exact
+distance from each corner to the nearest solid cell, taken as a closed square.
+Because that distance is 1-Lipschitz, ``max_k(V_k - |p - corner_k|)`` over the
+four corners of the cell holding ``p`` is a lower bound on the true distance
+from ``p`` to the nearest solid square, at most half a cell diagonal below it
+when ``p`` sits at a cell centre and exact at the corners.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def clearance_at(vertex_dist, res, ox, oy, c, s, x, y):
+    """Lower bound [m] on the distance from map point ``(x, y)`` to solid cells.
+
+    ``vertex_dist`` is the ``(rows + 1, cols + 1)`` corner field [m];
+    ``(ox, oy)`` the grid origin and ``(c, s)`` the cosine and sine of its yaw.
+    Points outside the grid read 0.
+    """
+    dx = x - ox
+    dy = y - oy
+    gx = (c * dx + s * dy) / res
+    gy = (-s * dx + c * dy) / res
+    nr = vertex_dist.shape[0] - 1
+    nc = vertex_dist.shape[1] - 1
+    if not (gx >= 0.0 and gy >= 0.0 and gx < nc and gy < nr):
+        return 0.0
+    col = int(gx)
+    row = int(gy)
+    fx = gx - col
+    fy = gy - row
+    best = -1.0e300
+    for dr in range(2):
+        ey = fy - dr
+        for dc in range(2):
+            ex = fx - dc
+            v = vertex_dist[row + dr, col + dc] - res * math.sqrt(ex * ex + ey * ey)
+            if v > best:
+                best = v
+    return best if best > 0.0 else 0.0
+
+
+@njit(cache=True)
+def clearance_many(vertex_dist, res, ox, oy, c, s, xy):
+    """:func:`clearance_at` for points ``(N, 2)`` -> ``(N,)``."""
+    n = xy.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = clearance_at(vertex_dist, res, ox, oy, c, s, xy[i, 0], xy[i, 1])
+    return out
+
+
+@njit(cache=True)
+def arc_clear(vertex_dist, res, ox, oy, c, s, x, y, th, v, w, dt, radius, spacing):
+    """Whether a disc of ``radius`` stays clear along the unicycle arc.
+
+    The arc starts at ``(x, y, th)`` and runs for ``dt`` at ``(v, w)``; it is
+    checked at its end and at intermediate points at most ``spacing`` [m] apart.
+    """
+    length = abs(v) * dt
+    n = int(math.ceil(length / spacing)) if length > spacing else 1
+    for k in range(1, n + 1):
+        tau = dt * k / n
+        if abs(w) > 1e-9:
+            px = x + v / w * (math.sin(th + w * tau) - math.sin(th))
+            py = y - v / w * (math.cos(th + w * tau) - math.cos(th))
+        else:
+            px = x + v * tau * math.cos(th)
+            py = y + v * tau * math.sin(th)
+        if clearance_at(vertex_dist, res, ox, oy, c, s, px, py) < radius:
+            return False
+    return True

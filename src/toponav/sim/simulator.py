@@ -1,0 +1,124 @@
+"""The closed-loop simulator: one robot, wheel odometry and a lidar in a world."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from toponav.core.errors import ConfigError
+from toponav.core.types import Command, Observation, RobotSpec
+from toponav.sim.lidar import LidarSim
+from toponav.sim.odometry import WheelOdometry
+from toponav.sim.robot import DiffDriveRobot
+from toponav.sim.world import World
+
+
+class Simulator:
+    """Steps a :class:`DiffDriveRobot` in a :class:`World` and produces observations.
+
+    The odometry and the lidar draw from separate streams spawned from
+    ``rng`` (odometry first), so changing the lidar (its beam count, say) does
+    not change the odometry noise. The same ``rng`` seed gives the same run.
+
+    Parameters
+    ----------
+    world
+        The ground truth.
+    robot_spec
+        Body, limits, odometry noise and lidar.
+    start_pose
+        ``(3,)`` start pose ``T_world_base``. The odometry starts at ``(0, 0, 0)``.
+    rng
+        Source of every random number of the simulation.
+    dt
+        Step [s].
+    scan_every
+        A scan is produced at every ``scan_every``-th step (step 0 included);
+        the other observations carry ``scan=None``.
+
+    Raises
+    ------
+    ConfigError
+        On a non-positive ``dt`` or ``scan_every``, or a start pose in collision.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        robot_spec: RobotSpec,
+        start_pose,
+        rng: np.random.Generator,
+        dt: float = 0.1,
+        scan_every: int = 1,
+    ) -> None:
+        if not dt > 0.0:
+            raise ConfigError(f"simulator dt must be positive, got {dt!r}")
+        if int(scan_every) < 1:
+            raise ConfigError(f"scan_every must be >= 1, got {scan_every!r}")
+        self.world = world
+        self.robot_spec = robot_spec
+        self.dt = float(dt)
+        self.scan_every = int(scan_every)
+        odom_rng, lidar_rng = rng.spawn(2)
+        self.robot = DiffDriveRobot(robot_spec, world, start_pose)
+        self.odometry = WheelOdometry(robot_spec.odom_alphas, odom_rng)
+        self.odometry.reset(self.robot.xyt)
+        self.lidar = LidarSim(robot_spec.lidar, world, lidar_rng)
+        self._k = 0
+        self._traj: list[tuple[float, float, float]] = [self.robot.xyt]
+        self._obs: Observation | None = None
+
+    @property
+    def t(self) -> float:
+        """Simulated time [s] (the robot's clock)."""
+        return self.robot.t
+
+    @property
+    def steps(self) -> int:
+        """Number of steps taken."""
+        return self._k
+
+    @property
+    def truth(self) -> np.ndarray:
+        """``(3,)`` true pose ``T_world_base`` (a fresh array)."""
+        return self.robot.pose
+
+    @property
+    def odom(self) -> np.ndarray:
+        """``(3,)`` current odometry pose ``T_odom_base``."""
+        return self.odometry.pose
+
+    @property
+    def distance_travelled(self) -> float:
+        """Length [m] of the true path so far."""
+        return self.robot.distance_travelled
+
+    @property
+    def collisions(self) -> list[tuple[float, float, float]]:
+        """Contacts ``(t [s], x [m], y [m])`` so far (see :class:`DiffDriveRobot`)."""
+        return self.robot.collisions
+
+    @property
+    def collision_count(self) -> int:
+        """Number of contacts so far."""
+        return self.robot.collision_count
+
+    @property
+    def trajectory(self) -> np.ndarray:
+        """``(K + 1, 3)`` true poses from the start to now, one per step."""
+        return np.array(self._traj, dtype=np.float64)
+
+    def observe(self) -> Observation:
+        """The observation at the current time; repeated calls return the same one."""
+        if self._obs is None:
+            scan = self.lidar.scan(self.robot.xyt) if self._k % self.scan_every == 0 else None
+            self._obs = Observation(t=self.t, odom=self.odometry.pose, scan=scan)
+        return self._obs
+
+    def step(self, cmd: Command) -> None:
+        """Apply ``cmd`` for one ``dt``: move the robot, update the odometry."""
+        self.robot.step(cmd, self.dt)
+        pose = self.robot.xyt
+        self.odometry.update(pose)
+        self._traj.append(pose)
+        self._k += 1
+        self._obs = None
