@@ -21,7 +21,7 @@ from toponav.core.types import LidarSpec, RobotSpec
 from toponav.io.ros_map import load_ros_map
 from toponav.maps.grid import OccupancyGrid
 from toponav.navigation import NAVIGATORS
-from toponav.navigation.base import Goal, Prior, StartHint
+from toponav.navigation.base import Goal, Prior, StartHint, build_config
 
 PRIOR_KINDS = ("floorplan", "sketch", "grid", "teach")
 
@@ -205,7 +205,15 @@ class Scenario:
         new_params = self.params if params is None else params
         if method and method != self.method and params is None:
             new_params = {}
+        _check_params(new_method, new_params, self.path)
         return replace(self, method=new_method, seeds=seeds, params=new_params)
+
+
+def _check_params(method: str, params: dict[str, Any], path: Path) -> None:
+    try:
+        build_config(NAVIGATORS.get(method).Config, params, where="params")
+    except ConfigError as err:
+        raise ScenarioError(f"{path}: {err} (method {method!r})") from None
 
 
 def _resolve(base: Path, rel: str) -> Path:
@@ -304,6 +312,7 @@ def scenario_from_model(model: ScenarioModel, path: Path, *, check_places: bool 
             f"{path}: method: unknown method {model.method!r}; known: {', '.join(NAVIGATORS.names())}"
         )
 
+    _check_params(model.method, model.params, path)
     try:
         robot = model.robot.spec()
     except ConfigError as err:

@@ -1,1 +1,29 @@
-"""toponav.localization."""
+"""Localization: particle filters and the models they are built from."""
+
+from toponav.localization.mcl import MCLConfig, MonteCarloLocalizer
+from toponav.localization.motion import motion_noise_std, odometry_delta, sample_motion_model_odometry
+from toponav.localization.resampling import effective_sample_size, systematic_resample
+from toponav.localization.sensor_models import (
+    SENSOR_MODELS,
+    LikelihoodFieldConfig,
+    LikelihoodFieldModel,
+    beam_table,
+    scan_endpoints_base,
+    subsample_beams,
+)
+
+__all__ = [
+    "SENSOR_MODELS",
+    "LikelihoodFieldConfig",
+    "LikelihoodFieldModel",
+    "MCLConfig",
+    "MonteCarloLocalizer",
+    "beam_table",
+    "effective_sample_size",
+    "motion_noise_std",
+    "odometry_delta",
+    "sample_motion_model_odometry",
+    "scan_endpoints_base",
+    "subsample_beams",
+    "systematic_resample",
+]

@@ -128,7 +128,7 @@ def cast_one(solid, x0, y0, dx, dy, max_t):
 
 @njit(cache=True, fastmath=_FASTMATH, nogil=True)
 def cast_rays_serial(solid, x0, y0, theta, max_t, out):
-    """Rays ``i``: origin ``(x0[i], y0[i])`` [cells], heading ``theta[i]`` (grid frame) -> ``out[i]`` [cells]."""
+    """Ray ``i`` from ``(x0[i], y0[i])`` along ``theta[i]`` (grid frame, cells, rad) -> ``out[i]`` [cells]."""
     for i in range(x0.shape[0]):
         out[i] = cast_one(solid, x0[i], y0[i], math.cos(theta[i]), math.sin(theta[i]), max_t)
 
@@ -142,8 +142,10 @@ def cast_rays_parallel(solid, x0, y0, theta, max_t, out):
 
 @njit(cache=True, fastmath=_FASTMATH, nogil=True)
 def cast_fans_serial(solid, x0, y0, theta0, beams, max_t, out):
-    """Fans: pose ``p`` at ``(x0[p], y0[p])`` [cells], heading ``theta0[p]``; ``out[p, b]`` [cells]
-    along ``theta0[p] + beams[b]`` (grid frame)."""
+    """Fans of beams: ``out[p, b]`` [cells] from ``(x0[p], y0[p])`` [cells] along ``theta0[p] + beams[b]``.
+
+    Angles [rad] in the grid frame.
+    """
     n_beams = beams.shape[0]
     for p in range(x0.shape[0]):
         for b in range(n_beams):

@@ -6,7 +6,7 @@ in metres between cell centres. OpenCV's ``distanceTransform`` with
 about twenty times faster than ``scipy.ndimage.distance_transform_edt``, but
 returns float32; the squared distance between two cell centres is an
 integer, so rounding the squared float32 result recovers the exact float64
-distance wherever that integer is below 2**22 (distances under ~2000 cells).
+distance wherever that integer is below 2**22 (distances under 2048 cells).
 Beyond that the SciPy transform is used.
 
 :class:`LikelihoodField` is the distance-to-nearest-obstacle map of an
@@ -22,12 +22,28 @@ import numpy as np
 from scipy import ndimage
 
 from toponav.core.errors import ConfigError
+from toponav.maps._distance_kernels import exact_from_float32
 from toponav.maps.grid import GridGeometry, OccupancyGrid
 
-# Largest distance [cells] below which the rounded squared float32 distance
-# is unambiguous: the float32 relative error 2**-24 on d gives an error of
-# about d**2 * 2**-23 on d**2, which must stay under 0.5.
-_EXACT_CELLS = 1800.0
+# Below this distance [cells] the rounded squared float32 distance is
+# unambiguous: half an ulp of a float32 d < 2048 is at most 2**-14, an error
+# of at most 2 * 2048 * 2**-14 = 0.25 on d**2 (and OpenCV's d**2 itself is an
+# exact float32 integer below 2**24).
+_EXACT_CELLS = 2048.0
+
+
+def _check_mask(mask) -> np.ndarray:
+    m = np.asarray(mask, dtype=bool)
+    if m.ndim != 2:
+        raise ValueError(f"mask must be 2-D (rows, cols), got shape {m.shape}")
+    return m
+
+
+def _distance_cells_f32(m: np.ndarray) -> np.ndarray:
+    """Correctly rounded float32 distance [cells] to the nearest True cell (some True cell)."""
+    # distanceTransform measures to the nearest zero pixel.
+    src = np.ascontiguousarray((~m).astype(np.uint8))
+    return cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
 
 
 def distance_field(mask, resolution: float) -> np.ndarray:
@@ -46,22 +62,17 @@ def distance_field(mask, resolution: float) -> np.ndarray:
         ``(rows, cols)`` float64 [m]; 0 on True cells, ``+inf`` everywhere
         when the mask holds no True cell.
     """
-    m = np.asarray(mask, dtype=bool)
-    if m.ndim != 2:
-        raise ValueError(f"mask must be 2-D (rows, cols), got shape {m.shape}")
+    m = _check_mask(mask)
     if not (resolution > 0 and np.isfinite(resolution)):
         raise ConfigError(f"resolution must be a positive number, got {resolution!r}")
     if m.size == 0:
         return np.zeros(m.shape, dtype=np.float64)
     if not m.any():
         return np.full(m.shape, np.inf, dtype=np.float64)
-    # distanceTransform measures to the nearest zero pixel.
-    src = np.ascontiguousarray((~m).astype(np.uint8))
-    d32 = cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    d32 = _distance_cells_f32(m)
     if float(d32.max()) < _EXACT_CELLS:
-        d = np.sqrt(np.rint(np.square(d32, dtype=np.float64)))
-    else:
-        d = ndimage.distance_transform_edt(~m)
+        return exact_from_float32(d32, float(resolution), np.empty(m.shape, dtype=np.float64))
+    d = ndimage.distance_transform_edt(~m)
     d *= float(resolution)
     return d
 
@@ -92,8 +103,16 @@ class LikelihoodField:
             raise ConfigError(f"max_dist must be a positive number, got {max_dist!r}")
         self.geometry: GridGeometry = grid.geometry
         self.max_dist = float(max_dist)
-        d = distance_field(grid.occupied, grid.resolution)
-        dist = np.ascontiguousarray(np.minimum(d, self.max_dist), dtype=np.float32)
+        occ = _check_mask(grid.occupied)
+        if occ.any():
+            # float32 throughout: the correctly rounded cell distance times the
+            # resolution is within one float32 ulp of the exact distance.
+            d32 = _distance_cells_f32(occ)
+            d32 *= np.float32(grid.resolution)
+            dist = np.minimum(d32, np.float32(self.max_dist))
+        else:
+            dist = np.full(occ.shape, self.max_dist, dtype=np.float32)
+        dist = np.ascontiguousarray(dist, dtype=np.float32)
         dist.setflags(write=False)
         self.dist: np.ndarray = dist
 

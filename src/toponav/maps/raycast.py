@@ -152,7 +152,7 @@ class Raycaster:
         p = np.atleast_2d(p)
         if p.ndim != 2 or p.shape[1] != 3:
             raise ConfigError(f"poses must be (3,) or (P, 3), got shape {np.shape(poses)}")
-        b = np.array(beam_angles, dtype=np.float64)  # a fresh writable copy: one kernel signature
+        b = np.asarray(beam_angles, dtype=np.float64)
         if b.ndim != 1:
             raise ConfigError(f"beam_angles must be (B,), got shape {b.shape}")
         t_bl = np.asarray(T_base_laser, dtype=np.float64)
@@ -166,7 +166,8 @@ class Raycaster:
     def _fans(self, xy: np.ndarray, theta: np.ndarray, beams: np.ndarray, r: float) -> np.ndarray:
         x, y = self._to_cells(xy)
         th = np.ascontiguousarray(theta - self._yaw)
-        beams = np.ascontiguousarray(beams)
+        if not (beams.flags.c_contiguous and beams.flags.writeable):
+            beams = np.array(beams, dtype=np.float64)  # one kernel signature: writable C arrays
         out = np.empty((xy.shape[0], beams.shape[0]), dtype=np.float64)
         max_t = r * self._inv_res
         kernel = _k.cast_fans_parallel if _use_threads(out.size) else _k.cast_fans_serial

@@ -1,0 +1,411 @@
+"""The robot-log model every log reader produces.
+
+A :class:`RobotLog` is a sequence of laser scans in the order the log holds
+them, each with its time stamp, the odometry pose at that instant
+(``T_odom_base``) and, where the log has one, a reference pose ``T_map_base``
+(for the Radish "corrected" logs: the SLAM-aligned pose). The odometry stream
+(``ODOM`` / ``O`` lines) is kept beside it.
+
+Readers never stop at a bad line: every line is counted in a
+:class:`ParseReport` by type; malformed lines (too short, non-numeric
+fields), unknown message types and a truncated gzip stream are counted and
+the reading goes on. Only a log with no usable scan at all raises
+:class:`~toponav.core.errors.MapFormatError`, naming the file.
+
+Time stamps are kept as the log writes them. Several classic logs print
+them with six significant digits (``1.13486e+09``) or not at all (``0``),
+so they can repeat or run backwards; :attr:`ParseReport.nonmonotonic_times`
+counts the steps that do not increase, and scans are never re-ordered by
+time (the file order is the order the robot recorded them in).
+"""
+
+from __future__ import annotations
+
+import gzip
+import zlib
+from collections import Counter
+from collections.abc import Iterator
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from toponav.core.errors import MapFormatError
+from toponav.core.types import LaserScan, Observation
+
+# Number of offending lines a report keeps verbatim (line number + reason).
+MAX_EXAMPLES = 10
+# Readings at or above this [m] are SICK error / no-return codes (8183..8191 cm).
+SICK_NO_RETURN = 80.0
+# Readings within this [m] of a log's largest reading belong to its no-return cluster.
+NO_RETURN_BAND = 0.25
+# A no-return cluster must hold at least this share of all readings (else the
+# largest readings are taken for real returns).
+NO_RETURN_MIN_SHARE = 0.002
+_CHUNK = 1 << 20
+
+
+@dataclass
+class ParseReport:
+    """What a reader found in a log file.
+
+    Attributes
+    ----------
+    path
+        The file read.
+    format
+        ``"carmen"`` or ``"cmu"``.
+    lines
+        Lines read (blank lines included).
+    counts
+        Well-formed lines per message type (``"#"`` for comments, ``""`` for blank lines).
+    malformed
+        Malformed lines per message type.
+    unknown
+        Lines of message types the reader does not know, per type.
+    ignored
+        Lines of known message types the log model has no use for, per type.
+    truncated
+        True when a gzip stream ended early or was corrupt; the lines before the
+        damage were read.
+    nonmonotonic_times
+        Consecutive scans whose time stamp does not increase.
+    no_return_range
+        Readings at or above this range [m] were taken as "no return".
+    examples
+        Up to :data:`MAX_EXAMPLES` ``(line number, reason)`` of malformed lines.
+    notes
+        Conventions the reader applied (beam angles, sensor offset, poses).
+    """
+
+    path: str
+    format: str
+    lines: int = 0
+    counts: Counter = field(default_factory=Counter)
+    malformed: Counter = field(default_factory=Counter)
+    unknown: Counter = field(default_factory=Counter)
+    ignored: Counter = field(default_factory=Counter)
+    truncated: bool = False
+    nonmonotonic_times: int = 0
+    no_return_range: float | None = None
+    examples: list[tuple[int, str]] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    def bad_line(self, line_no: int, kind: str, reason: str) -> None:
+        """Count one malformed line of type ``kind``."""
+        self.malformed[kind] += 1
+        if len(self.examples) < MAX_EXAMPLES:
+            self.examples.append((line_no, f"{kind or 'line'}: {reason}"))
+
+    @property
+    def n_malformed(self) -> int:
+        return int(sum(self.malformed.values()))
+
+    @property
+    def n_unknown(self) -> int:
+        return int(sum(self.unknown.values()))
+
+    def to_dict(self) -> dict:
+        """A JSON-ready summary."""
+        return {
+            "path": self.path,
+            "format": self.format,
+            "lines": self.lines,
+            "counts": dict(sorted(self.counts.items())),
+            "malformed": dict(sorted(self.malformed.items())),
+            "unknown": dict(sorted(self.unknown.items())),
+            "ignored": dict(sorted(self.ignored.items())),
+            "truncated": self.truncated,
+            "nonmonotonic_times": self.nonmonotonic_times,
+            "no_return_range": self.no_return_range,
+            "examples": [[n, r] for n, r in self.examples],
+            "notes": list(self.notes),
+        }
+
+    def summary(self) -> str:
+        """One line for a terminal."""
+        parts = [f"{k or 'blank'} {v}" for k, v in sorted(self.counts.items())]
+        s = f"{Path(self.path).name}: {self.lines} lines ({', '.join(parts)})"
+        if self.n_malformed:
+            s += f"; {self.n_malformed} malformed"
+        if self.n_unknown:
+            s += f"; unknown types {dict(self.unknown)}"
+        if self.truncated:
+            s += "; gzip stream truncated"
+        if self.nonmonotonic_times:
+            s += f"; {self.nonmonotonic_times} non-increasing time stamps"
+        return s
+
+
+@dataclass(frozen=True, eq=False)
+class RobotLog:
+    """Laser scans with their times, odometry and (optional) reference poses.
+
+    Parameters
+    ----------
+    scans
+        ``S`` scans in log order; ranges [m], beam angles [rad] in the laser
+        frame, ``T_base_laser`` the sensor offset in ``base_link``.
+    t
+        ``(S,)`` time stamps [s] as the log writes them.
+    odom
+        ``(S, 3)`` odometry pose ``T_odom_base`` at each scan.
+    reference
+        ``(S, 3)`` reference pose ``T_map_base`` at each scan, or None when the
+        log has none (raw logs).
+    odom_t, odom_stream
+        ``(M,)`` times [s] and ``(M, 3)`` poses ``T_odom_base`` of the
+        odometry messages.
+    params
+        ``PARAM`` name -> value (CARMEN) or the header fields.
+    report
+        What the reader found.
+    """
+
+    scans: tuple[LaserScan, ...]
+    t: np.ndarray
+    odom: np.ndarray
+    reference: np.ndarray | None
+    odom_t: np.ndarray
+    odom_stream: np.ndarray
+    params: dict[str, str]
+    report: ParseReport
+
+    def __post_init__(self) -> None:
+        s = len(self.scans)
+        t = np.asarray(self.t, dtype=np.float64).reshape(-1)
+        odom = np.asarray(self.odom, dtype=np.float64).reshape(-1, 3)
+        if t.shape != (s,) or odom.shape != (s, 3):
+            raise ValueError(f"{s} scans need t (S,) and odom (S, 3), got {t.shape} and {odom.shape}")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "odom", odom)
+        if self.reference is not None:
+            ref = np.asarray(self.reference, dtype=np.float64).reshape(-1, 3)
+            if ref.shape != (s, 3):
+                raise ValueError(f"reference must be (S, 3) = ({s}, 3), got {ref.shape}")
+            object.__setattr__(self, "reference", ref)
+        object.__setattr__(self, "odom_t", np.asarray(self.odom_t, dtype=np.float64).reshape(-1))
+        object.__setattr__(self, "odom_stream", np.asarray(self.odom_stream, dtype=np.float64).reshape(-1, 3))
+
+    def __len__(self) -> int:
+        return len(self.scans)
+
+    @property
+    def name(self) -> str:
+        """File name without ``.gz`` and the log suffix."""
+        n = Path(self.report.path).name
+        for suffix in (".gz", ".log", ".clf", ".txt"):
+            if n.endswith(suffix):
+                n = n[: -len(suffix)]
+        return n
+
+    @property
+    def has_reference(self) -> bool:
+        return self.reference is not None
+
+    @property
+    def duration(self) -> float:
+        """Time [s] between the first and the last scan (0 for fewer than two)."""
+        return float(self.t[-1] - self.t[0]) if len(self) > 1 else 0.0
+
+    def head(self, n: int) -> RobotLog:
+        """The first ``n`` scans (an excerpt, e.g. for tests); the odometry stream up to the last one."""
+        n = max(0, int(n))
+        if n >= len(self):
+            return self
+        t_end = self.t[n - 1] if n else -np.inf
+        keep = self.odom_t <= t_end
+        return replace(
+            self,
+            scans=self.scans[:n],
+            t=self.t[:n],
+            odom=self.odom[:n],
+            reference=None if self.reference is None else self.reference[:n],
+            odom_t=self.odom_t[keep],
+            odom_stream=self.odom_stream[keep],
+        )
+
+    def observations(self) -> Iterator[Observation]:
+        """The scans as :class:`~toponav.core.types.Observation` (``odom`` = ``T_odom_base``)."""
+        for i, scan in enumerate(self.scans):
+            yield Observation(t=float(self.t[i]), odom=self.odom[i].copy(), scan=scan)
+
+    def beam_counts(self) -> np.ndarray:
+        """``(S,)`` number of beams of each scan."""
+        return np.array([s.ranges.size for s in self.scans], dtype=np.int64)
+
+
+# -- shared reader helpers -----------------------------------------------------------
+
+
+def iter_text_lines(path: Path, report: ParseReport) -> Iterator[str]:
+    """Lines of a plain or gzip-compressed text file, decoded leniently.
+
+    A gzip stream that ends early or is corrupt sets ``report.truncated`` and
+    ends the iteration after the last complete data; the partial last line is
+    still yielded (the reader then counts it as malformed when it is).
+    Concatenated gzip members are read one after another.
+    """
+    try:
+        fh = open(path, "rb")  # noqa: SIM115 - closed below, generator-owned
+    except OSError as err:
+        raise MapFormatError(f"{path}: cannot open log: {err.strerror or err}") from err
+    with fh:
+        magic = fh.read(2)
+        fh.seek(0)
+        if magic == b"\x1f\x8b":
+            chunks = _gunzip_chunks(fh, report)
+        else:
+            chunks = iter(lambda: fh.read(_CHUNK), b"")
+        pending = b""
+        for chunk in chunks:
+            pending += chunk
+            *complete, pending = pending.split(b"\n")
+            for raw in complete:
+                yield raw.decode("utf-8", errors="replace").rstrip("\r")
+        if pending:
+            yield pending.decode("utf-8", errors="replace").rstrip("\r")
+
+
+def _gunzip_chunks(fh, report: ParseReport) -> Iterator[bytes]:
+    d = zlib.decompressobj(wbits=31)
+    while True:
+        data = fh.read(_CHUNK)
+        if not data:
+            if not d.eof:
+                report.truncated = True
+                report.notes.append("gzip stream ends before its end-of-stream marker")
+            tail = d.flush()
+            if tail:
+                yield tail
+            return
+        while data:
+            try:
+                out = d.decompress(data)
+            except zlib.error as err:
+                report.truncated = True
+                report.notes.append(f"gzip stream is corrupt ({err}); read up to the damage")
+                return
+            if out:
+                yield out
+            if d.eof:
+                data = d.unused_data
+                d = zlib.decompressobj(wbits=31)
+                if data and data[:2] != b"\x1f\x8b":
+                    report.notes.append("trailing bytes after the gzip stream ignored")
+                    return
+            else:
+                data = b""
+
+
+def open_maybe_gzip(path: Path):
+    """A text handle on a plain or gzip file (for small, trusted files such as maps)."""
+    with open(path, "rb") as fh:
+        gz = fh.read(2) == b"\x1f\x8b"
+    return gzip.open(path, "rt", errors="replace") if gz else open(path, errors="replace")  # noqa: SIM115
+
+
+def parse_floats(tokens: list[str]) -> np.ndarray | None:
+    """Tokens as float64, or None when one of them is not a finite-or-inf number."""
+    try:
+        a = np.array(tokens, dtype=np.float64)
+    except ValueError:
+        return None
+    if np.isnan(a).any():
+        return None
+    return a
+
+
+def detect_no_return(ranges: list[np.ndarray], explicit: float | None = None) -> float | None:
+    """The range [m] from which readings mean "no return", or None.
+
+    ``explicit`` wins when given. Otherwise readings at or above
+    :data:`SICK_NO_RETURN` (the SICK error codes 81.83 .. 81.91 m) are no
+    return; failing that, the readings within :data:`NO_RETURN_BAND` of the
+    largest reading are, when they hold at least :data:`NO_RETURN_MIN_SHARE`
+    of all readings (the 50 m / 51.16 m codes of some Radish logs).
+    """
+    if explicit is not None:
+        return float(explicit)
+    if not ranges:
+        return None
+    r = np.concatenate([np.asarray(x, dtype=np.float64).ravel() for x in ranges])
+    r = r[np.isfinite(r)]
+    if r.size == 0:
+        return None
+    if (r >= SICK_NO_RETURN).any():
+        return SICK_NO_RETURN
+    top = float(r.max())
+    lo = top - NO_RETURN_BAND
+    if top > NO_RETURN_BAND and np.count_nonzero(r >= lo) >= max(2, NO_RETURN_MIN_SHARE * r.size):
+        return lo
+    return None
+
+
+def make_scans(
+    ranges: list[np.ndarray],
+    angles: list[np.ndarray],
+    T_base_laser: np.ndarray,
+    no_return: float | None,
+    range_min: float,
+    range_max_hint: list[float] | None = None,
+) -> tuple[LaserScan, ...]:
+    """LaserScans with every no-return reading set to exactly ``range_max``.
+
+    ``range_max`` is ``no_return`` when known; else the scan's own
+    ``range_max_hint`` (a header value), else just above its largest reading,
+    so that every reading counts as a return.
+    """
+    out = []
+    T = np.asarray(T_base_laser, dtype=np.float64)
+    for i, (r, a) in enumerate(zip(ranges, angles)):
+        r = np.asarray(r, dtype=np.float64)
+        if no_return is not None:
+            rmax = float(no_return)
+        elif range_max_hint is not None and range_max_hint[i] > 0:
+            rmax = float(range_max_hint[i])
+        else:
+            finite = r[np.isfinite(r)]
+            rmax = float(np.nextafter(finite.max(), np.inf)) if finite.size else 1.0
+        r = r.copy()
+        r[r >= rmax] = rmax
+        r[r < 0.0] = np.nan
+        r.setflags(write=False)
+        a = np.asarray(a, dtype=np.float64)
+        a.setflags(write=False)
+        out.append(LaserScan(ranges=r, angles=a, range_min=range_min, range_max=rmax, T_base_laser=T))
+    return tuple(out)
+
+
+def count_nonmonotonic(t: np.ndarray) -> int:
+    """Steps of ``t`` that do not increase."""
+    return int(np.count_nonzero(np.diff(np.asarray(t, dtype=np.float64)) <= 0.0)) if len(t) > 1 else 0
+
+
+def read_log(path: str | Path, **kwargs) -> RobotLog:
+    """Read a CARMEN or CMU Wean Hall log, telling them apart by their first message.
+
+    Keyword arguments go to :func:`toponav.io.carmen.read_carmen` or
+    :func:`toponav.io.cmu.read_cmu_log`.
+    """
+    path = Path(path)
+    fmt = sniff_log_format(path)
+    if fmt == "cmu":
+        from toponav.io.cmu import read_cmu_log
+
+        return read_cmu_log(path, **kwargs)
+    from toponav.io.carmen import read_carmen
+
+    return read_carmen(path, **kwargs)
+
+
+def sniff_log_format(path: Path) -> str:
+    """``"cmu"`` when the first message is an ``L`` or ``O`` line, else ``"carmen"``."""
+    probe = ParseReport(str(path), "?")
+    for i, line in enumerate(iter_text_lines(path, probe)):
+        tok = line.split(maxsplit=1)
+        if tok and not tok[0].startswith("#"):
+            return "cmu" if tok[0] in ("L", "O") else "carmen"
+        if i > 1000:
+            break
+    return "carmen"

@@ -1,0 +1,459 @@
+"""Monte Carlo localization on an occupancy grid (AMCL-like).
+
+The filter follows Nav2 AMCL: odometry motion model
+(:mod:`~toponav.localization.motion`), likelihood-field laser model
+(:mod:`~toponav.localization.sensor_models`), filter updates only after
+``update_min_d`` / ``update_min_a`` of motion (the first scan after an
+initialisation always updates), and augmented-MCL recovery (Thrun et al.,
+table 8.3): short- and long-term averages ``w_fast``, ``w_slow`` of the
+measurement fit, and at each resampling every new particle is drawn uniformly
+over the free cells with probability ``max(0, 1 - w_fast / w_slow)``.
+
+Two choices differ from AMCL and are deliberate:
+
+- resampling is low-variance (systematic) and happens only when the
+  effective sample size drops below ``resample_ess_ratio * N``;
+- the fit fed to ``w_fast`` / ``w_slow`` is the weighted mean, over
+  particles, of ``(p - 1) / M``: the mean ``pz**3`` per usable beam, so that
+  a scan with fewer usable beams (open space, max-range readings) does not
+  read as a worse fit and trigger injections. Unlike AMCL, the averages are
+  not reset after an injection, as in Thrun's algorithm, so injection keeps
+  going until the filter has found the robot again.
+
+The pose estimate is the weighted mean of the dominant cluster: the particles
+within ``cluster_radius`` / ``cluster_angle`` of the best-weighted region
+(found on a coarse ``(x, y, theta)`` histogram, refined by a few mean-shift
+steps), with a circular mean for theta. It is taken from the weighted
+posterior of the last update, before resampling: resampling only adds
+variance, and freshly injected particles have not been weighed yet.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from toponav.core.errors import ConfigError
+from toponav.core.se2 import compose, relative, wrap_angle
+from toponav.core.types import LaserScan
+from toponav.localization.motion import sample_motion_model_odometry
+from toponav.localization.resampling import systematic_resample
+from toponav.localization.sensor_models import LikelihoodFieldConfig, LikelihoodFieldModel
+from toponav.maps.distance import LikelihoodField
+from toponav.maps.grid import OccupancyGrid
+
+# Upper bound on the number of cells of the clustering histogram.
+_MAX_HIST_CELLS = 2_000_000
+_MEAN_SHIFT_STEPS = 4
+
+
+@dataclass(frozen=True)
+class MCLConfig:
+    """Parameters of :class:`MonteCarloLocalizer` (Nav2 AMCL defaults).
+
+    Parameters
+    ----------
+    particles
+        Number of particles ``N``.
+    max_beams, z_hit, z_rand, sigma_hit, max_dist
+        Likelihood-field model, see
+        :class:`~toponav.localization.sensor_models.LikelihoodFieldConfig`.
+    alphas
+        Odometry noise ``(alpha1, alpha2, alpha3, alpha4)``: rot<-rot,
+        rot<-trans, trans<-trans, trans<-rot (AMCL ``alpha1..alpha4``).
+    update_min_d, update_min_a
+        Motion [m], [rad] since the last filter update before the next one.
+    resample_ess_ratio
+        Resample when the effective sample size drops below this fraction of ``N``.
+    recovery_alpha_slow, recovery_alpha_fast
+        Averaging rates of ``w_slow`` and ``w_fast``; both 0 disables recovery.
+    cluster_radius, cluster_angle
+        Extent [m], [rad] of the dominant cluster around its mean.
+    """
+
+    particles: int = 2000
+    max_beams: int = 60
+    z_hit: float = 0.5
+    z_rand: float = 0.5
+    sigma_hit: float = 0.2
+    max_dist: float = 2.0
+    alphas: tuple[float, float, float, float] = (0.2, 0.2, 0.2, 0.2)
+    update_min_d: float = 0.25
+    update_min_a: float = 0.2
+    resample_ess_ratio: float = 0.5
+    recovery_alpha_slow: float = 0.001
+    recovery_alpha_fast: float = 0.1
+    cluster_radius: float = 1.0
+    cluster_angle: float = 0.5
+
+    def __post_init__(self) -> None:
+        if int(self.particles) != self.particles or self.particles < 1:
+            raise ConfigError(f"particles must be an integer >= 1, got {self.particles!r}")
+        object.__setattr__(self, "particles", int(self.particles))
+        alphas = tuple(float(a) for a in self.alphas)
+        if len(alphas) != 4 or any(not (a >= 0.0 and np.isfinite(a)) for a in alphas):
+            raise ConfigError(f"alphas must be four non-negative numbers, got {self.alphas!r}")
+        object.__setattr__(self, "alphas", alphas)
+        for name in ("update_min_d", "update_min_a"):
+            v = getattr(self, name)
+            if not (v >= 0.0 and np.isfinite(v)):
+                raise ConfigError(f"{name} must be a non-negative number, got {v!r}")
+        if not 0.0 <= self.resample_ess_ratio <= 1.0:
+            raise ConfigError(f"resample_ess_ratio must be in [0, 1], got {self.resample_ess_ratio!r}")
+        slow, fast = self.recovery_alpha_slow, self.recovery_alpha_fast
+        if not (0.0 <= slow <= 1.0 and 0.0 <= fast <= 1.0):
+            raise ConfigError(f"recovery alphas must be in [0, 1], got slow={slow!r}, fast={fast!r}")
+        if (slow > 0.0 or fast > 0.0) and not slow < fast:
+            raise ConfigError(
+                f"recovery_alpha_slow ({slow}) must be smaller than recovery_alpha_fast ({fast}); "
+                "set both to 0 to disable recovery"
+            )
+        for name in ("cluster_radius", "cluster_angle"):
+            v = getattr(self, name)
+            if not (v > 0.0 and np.isfinite(v)):
+                raise ConfigError(f"{name} must be a positive number, got {v!r}")
+        self.sensor()  # validates the sensor-model fields
+
+    @property
+    def recovery(self) -> bool:
+        """True when augmented-MCL recovery is on."""
+        return self.recovery_alpha_fast > 0.0
+
+    def sensor(self) -> LikelihoodFieldConfig:
+        """The likelihood-field model's part of the configuration."""
+        return LikelihoodFieldConfig(
+            max_beams=self.max_beams,
+            z_hit=self.z_hit,
+            z_rand=self.z_rand,
+            sigma_hit=self.sigma_hit,
+            max_dist=self.max_dist,
+        )
+
+
+@dataclass(frozen=True)
+class _Cluster:
+    mean: np.ndarray  # (3,) T_map_base at the last filter update
+    cov: np.ndarray  # (3, 3)
+    weight: float  # share of the total weight
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    v = a.view()
+    v.setflags(write=False)
+    return v
+
+
+class MonteCarloLocalizer:
+    """Particle filter over ``(x, y, theta)`` in the frame of a fixed occupancy grid.
+
+    Parameters
+    ----------
+    grid
+        The map; its occupied cells are what the laser sees, its free cells
+        where global initialisation and recovery put particles.
+    config
+        Filter parameters.
+    rng
+        The filter's only source of randomness: the same generator state and
+        inputs give bit-identical particles.
+
+    Notes
+    -----
+    The filter starts uninitialised; :meth:`update` before :meth:`init_pose`
+    or :meth:`init_global` initialises globally.
+    """
+
+    def __init__(self, grid: OccupancyGrid, config: MCLConfig, rng: np.random.Generator) -> None:
+        if not isinstance(config, MCLConfig):
+            raise ConfigError(f"config must be an MCLConfig, got {type(config).__name__}")
+        self.grid = grid
+        self.config = config
+        self.rng = rng
+        self.field = LikelihoodField(grid, config.max_dist)
+        self.sensor_model = LikelihoodFieldModel(self.field, config.sensor())
+        self._free_idx = np.flatnonzero(grid.free.ravel())
+        n = config.particles
+        self._particles = np.zeros((n, 3), dtype=np.float64)
+        self._weights = np.full(n, 1.0 / n)
+        self._initialized = False
+        self._odom_ref: np.ndarray | None = None  # odometry at the last filter update
+        self._odom_last: np.ndarray | None = None  # latest odometry
+        self._force_update = True
+        self._w_slow = 0.0
+        self._w_fast = 0.0
+        self._cluster: _Cluster | None = None
+        # The weighted posterior of the last update, before resampling.
+        self._post_particles = self._particles
+        self._post_weights = self._weights
+        self.n_updates = 0
+        self.n_resamples = 0
+        self.n_injected = 0
+
+    # -- initialisation ----------------------------------------------------------
+    def init_pose(self, mean, std) -> None:
+        """Gaussian initialisation around ``mean`` ``(3,)`` with per-axis ``std`` ``(3,)`` [m, m, rad]."""
+        mean = np.asarray(mean, dtype=np.float64).reshape(-1)
+        std = np.asarray(std, dtype=np.float64).reshape(-1)
+        if mean.shape != (3,) or std.shape != (3,):
+            raise ConfigError(f"init_pose needs mean (3,) and std (3,), got {mean.shape} and {std.shape}")
+        if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(std)) and np.all(std >= 0.0)):
+            raise ConfigError(f"init_pose needs a finite mean and non-negative std, got {mean}, {std}")
+        n = self.config.particles
+        p = mean + std * self.rng.standard_normal((n, 3))
+        p[:, 2] = wrap_angle(p[:, 2])
+        self._reset(p)
+
+    def init_global(self) -> None:
+        """Uniform initialisation over the free cells, with uniform headings."""
+        self._reset(self._random_poses(self.config.particles))
+
+    def _reset(self, particles: np.ndarray) -> None:
+        n = self.config.particles
+        self._particles = particles
+        self._weights = np.full(n, 1.0 / n)
+        self._initialized = True
+        self._force_update = True
+        self._w_slow = 0.0
+        self._w_fast = 0.0
+        self._set_posterior()
+        # The initial pose describes the robot now: motion counts from here.
+        self._odom_ref = None if self._odom_last is None else self._odom_last.copy()
+
+    def _random_poses(self, k: int) -> np.ndarray:
+        if self._free_idx.size == 0:
+            raise ConfigError("the map has no free cell to place particles in")
+        cols = self.grid.shape[1]
+        cells = self._free_idx[self.rng.integers(0, self._free_idx.size, size=k)]
+        rows_i, cols_i = np.divmod(cells, cols)
+        uv = self.rng.random((k, 2))
+        rc = np.stack([rows_i + uv[:, 0] - 0.5, cols_i + uv[:, 1] - 0.5], axis=-1)
+        xy = self.grid.geometry.cell_to_world(rc)
+        th = self.rng.uniform(-np.pi, np.pi, size=k)
+        return np.column_stack([xy, th])
+
+    # -- filtering ---------------------------------------------------------------
+    def update(self, odom, scan: LaserScan | None) -> bool:
+        """Feed one odometry pose and, optionally, a scan.
+
+        The particles move once the odometry has moved ``update_min_d`` or
+        ``update_min_a`` since the last filter update; a scan is weighed then,
+        and also when it is the first scan since an initialisation or since a
+        motion step that had no scan.
+
+        Parameters
+        ----------
+        odom
+            ``(3,)`` cumulative odometry pose ``T_odom_base``.
+        scan
+            The scan taken at ``odom``, or None.
+
+        Returns
+        -------
+        bool
+            True when the filter ran a measurement update.
+        """
+        odom = np.asarray(odom, dtype=np.float64).reshape(-1)
+        if odom.shape != (3,) or not np.all(np.isfinite(odom)):
+            raise ValueError(f"odom must be a finite (3,) pose, got {odom!r}")
+        if not self._initialized:
+            self.init_global()
+        self._odom_last = odom.copy()
+        if self._odom_ref is None:
+            self._odom_ref = odom.copy()
+        d = relative(self._odom_ref, odom)
+        moved = math.hypot(d[0], d[1]) >= self.config.update_min_d or abs(d[2]) >= self.config.update_min_a
+        if not moved and not (scan is not None and self._force_update):
+            return False
+        if np.any(d != 0.0):
+            self._particles = sample_motion_model_odometry(
+                self._particles, self._odom_ref, odom, self.config.alphas, self.rng
+            )
+            self._set_posterior()
+        self._odom_ref = odom.copy()
+        if scan is None:
+            self._force_update = True
+            return False
+        return self._measure(scan)
+
+    def _measure(self, scan: LaserScan) -> bool:
+        model = self.sensor_model
+        ends = model.endpoints(scan)
+        m = ends.shape[0]
+        if m == 0:
+            self._force_update = True
+            return False
+        self._force_update = False
+        p = model.score(self._particles, scan, ends)
+        w = self._weights * p
+        total = float(w.sum())
+        self._weights = w / total
+        self._set_posterior()
+        self.n_updates += 1
+        if self.config.recovery:
+            fit = (total - 1.0) / m  # weights summed to 1 before: weighted mean of (p - 1) / m
+            if self._w_slow == 0.0:
+                self._w_slow = fit
+                self._w_fast = fit
+            else:
+                self._w_slow += self.config.recovery_alpha_slow * (fit - self._w_slow)
+                self._w_fast += self.config.recovery_alpha_fast * (fit - self._w_fast)
+        if self.n_eff < self.config.resample_ess_ratio * self.config.particles:
+            self._resample()
+        return True
+
+    @property
+    def injection_probability(self) -> float:
+        """``max(0, 1 - w_fast / w_slow)``: share of random particles at the next resampling."""
+        if not self.config.recovery or self._w_slow <= 0.0:
+            return 0.0
+        return max(0.0, 1.0 - self._w_fast / self._w_slow)
+
+    def _resample(self) -> None:
+        n = self.config.particles
+        idx = systematic_resample(self._weights, self.rng)
+        new = self._particles[idx]
+        p_rand = self.injection_probability
+        if p_rand > 0.0 and self._free_idx.size > 0:
+            mask = self.rng.random(n) < p_rand
+            k = int(mask.sum())
+            if k:
+                new[mask] = self._random_poses(k)
+                self.n_injected += k
+        self._particles = new
+        self._weights = np.full(n, 1.0 / n)
+        self.n_resamples += 1
+
+    def _set_posterior(self) -> None:
+        # Arrays are replaced, never written in place, so these stay valid.
+        self._post_particles = self._particles
+        self._post_weights = self._weights
+        self._cluster = None
+
+    # -- read-out ------------------------------------------------------------------
+    @property
+    def particles(self) -> np.ndarray:
+        """``(N, 3)`` read-only particle poses ``T_map_base`` at the last filter update."""
+        return _readonly(self._particles)
+
+    @property
+    def weights(self) -> np.ndarray:
+        """``(N,)`` read-only normalized weights."""
+        return _readonly(self._weights)
+
+    @property
+    def n_eff(self) -> float:
+        """Effective sample size ``1 / sum(w**2)``."""
+        return float(1.0 / np.dot(self._weights, self._weights))
+
+    def _odom_since_update(self) -> np.ndarray:
+        if self._odom_ref is None or self._odom_last is None:
+            return np.zeros(3)
+        return relative(self._odom_ref, self._odom_last)
+
+    def estimate(self) -> np.ndarray:
+        """``(3,)`` pose ``T_map_base`` now: the dominant cluster's mean moved by odometry since."""
+        c = self._get_cluster()
+        return compose(c.mean, self._odom_since_update())
+
+    def covariance(self) -> np.ndarray:
+        """``(3, 3)`` covariance of :meth:`estimate` (dominant cluster) [m^2, m rad, rad^2]."""
+        c = self._get_cluster()
+        d = self._odom_since_update()
+        th = c.mean[2]
+        cs, sn = math.cos(th), math.sin(th)
+        # Jacobian of compose(mean, d) with respect to mean.
+        J = np.array(
+            [[1.0, 0.0, -sn * d[0] - cs * d[1]], [0.0, 1.0, cs * d[0] - sn * d[1]], [0.0, 0.0, 1.0]]
+        )
+        return J @ c.cov @ J.T
+
+    def cluster_weight(self) -> float:
+        """Share of the posterior weight held by the dominant cluster."""
+        return self._get_cluster().weight
+
+    def converged(self, pos_std: float = 0.5, ang_std: float = 0.3, min_weight: float = 0.8) -> bool:
+        """True when the dominant cluster holds ``min_weight`` of the weight and is tight.
+
+        Parameters
+        ----------
+        pos_std
+            Largest allowed positional standard deviation [m] (major axis).
+        ang_std
+            Largest allowed heading standard deviation [rad].
+        min_weight
+            Smallest share of the total weight the cluster must hold.
+        """
+        if not self._initialized:
+            return False
+        c = self._get_cluster()
+        if c.weight < min_weight:
+            return False
+        cov = self.covariance()
+        major = float(np.linalg.eigvalsh(cov[:2, :2])[-1])
+        return math.sqrt(max(major, 0.0)) <= pos_std and math.sqrt(max(cov[2, 2], 0.0)) <= ang_std
+
+    def _get_cluster(self) -> _Cluster:
+        if self._cluster is None:
+            self._cluster = _dominant_cluster(
+                self._post_particles, self._post_weights, self.config.cluster_radius, self.config.cluster_angle
+            )
+        return self._cluster
+
+
+def _weighted_pose_stats(p: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    s = w.sum()
+    wn = w / s
+    mx = float(wn @ p[:, 0])
+    my = float(wn @ p[:, 1])
+    mth = math.atan2(float(wn @ np.sin(p[:, 2])), float(wn @ np.cos(p[:, 2])))
+    dev = np.column_stack([p[:, 0] - mx, p[:, 1] - my, wrap_angle(p[:, 2] - mth)])
+    cov = (dev * wn[:, None]).T @ dev
+    return np.array([mx, my, float(wrap_angle(mth))]), cov
+
+
+def _dominant_cluster(p: np.ndarray, w: np.ndarray, radius: float, angle: float) -> _Cluster:
+    """Weighted mean and covariance of the particles around the best-weighted region."""
+    total = float(w.sum())
+    # Seed: the heaviest 3x3x3 block of a histogram with cells of radius/2 x
+    # radius/2 x ~angle, theta wrapping around.
+    lo = p[:, :2].min(axis=0)
+    extent = p[:, :2].max(axis=0) - lo
+    n_th = max(1, int(math.ceil(2.0 * math.pi / angle)))
+    cell = radius / 2.0
+    n_xy = np.floor(extent / cell).astype(np.int64) + 1
+    if n_xy[0] * n_xy[1] * n_th > _MAX_HIST_CELLS:
+        cell = max(cell, float(math.sqrt(extent[0] * extent[1] * n_th / _MAX_HIST_CELLS)) * 1.01 + 1e-9)
+        n_xy = np.floor(extent / cell).astype(np.int64) + 1
+    ix = np.minimum(((p[:, 0] - lo[0]) / cell).astype(np.int64), n_xy[0] - 1)
+    iy = np.minimum(((p[:, 1] - lo[1]) / cell).astype(np.int64), n_xy[1] - 1)
+    it = np.minimum(((p[:, 2] + np.pi) * (n_th / (2.0 * np.pi))).astype(np.int64), n_th - 1)
+    it = np.clip(it, 0, n_th - 1)
+    flat = (ix * n_xy[1] + iy) * n_th + it
+    hist = np.bincount(flat, weights=w, minlength=int(n_xy[0] * n_xy[1] * n_th)).reshape(
+        int(n_xy[0]), int(n_xy[1]), n_th
+    )
+    smooth = ndimage.uniform_filter(hist, size=3, mode=("constant", "constant", "wrap"))
+    bx, by, bt = np.unravel_index(int(np.argmax(smooth)), smooth.shape)
+    near = (np.abs(ix - bx) <= 1) & (np.abs(iy - by) <= 1)
+    dt = np.abs(it - bt)
+    near &= np.minimum(dt, n_th - dt) <= 1
+    if not np.any(w[near] > 0.0):
+        near = np.zeros(p.shape[0], dtype=bool)
+        near[int(np.argmax(w))] = True
+    mean, _ = _weighted_pose_stats(p[near], w[near])
+    sel = near
+    for _ in range(_MEAN_SHIFT_STEPS):
+        new_sel = (np.hypot(p[:, 0] - mean[0], p[:, 1] - mean[1]) <= radius) & (
+            np.abs(wrap_angle(p[:, 2] - mean[2])) <= angle
+        )
+        if not np.any(w[new_sel] > 0.0):
+            break
+        if np.array_equal(new_sel, sel):
+            break
+        sel = new_sel
+        mean, _ = _weighted_pose_stats(p[sel], w[sel])
+    mean, cov = _weighted_pose_stats(p[sel], w[sel])
+    return _Cluster(mean=mean, cov=cov, weight=float(w[sel].sum() / total) if total > 0 else 0.0)

@@ -1,0 +1,191 @@
+"""Laser sensor models for particle filters.
+
+:class:`LikelihoodFieldModel` is Nav2 AMCL's ``likelihood_field`` model. A
+scan is subsampled to ``max_beams`` evenly spaced beams; beams that read
+``range_max``, NaN or below ``range_min`` are skipped (AMCL maps readings at
+or below ``range_min`` to ``range_max``). Each remaining endpoint, moved into
+the map frame by the particle pose and ``T_base_laser``, reads the obstacle
+distance ``z`` of its cell (``max_dist`` off the map) and scores
+
+    pz = z_hit * exp(-z**2 / (2 sigma_hit**2)) + z_rand / range_max.
+
+The beams are combined as AMCL does, ``p = 1 + sum_j pz_j**3``, not as the
+product of Thrun's textbook model: the cube sharpens the contrast between
+beams while the sum keeps one bad beam (an unmapped obstacle, a person) from
+vetoing a particle. ``p`` is not a normalized probability.
+
+Because ``pz`` depends only on the cell, the model precomputes ``pz**3`` per
+cell (float32) for each ``range_max`` it sees; a beam then costs one table
+load.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from toponav.core.errors import ConfigError
+from toponav.core.registry import Registry
+from toponav.core.se2 import transform_points
+from toponav.core.types import LaserScan
+from toponav.localization._mcl_kernels import likelihood_field_parallel, likelihood_field_serial
+from toponav.maps.distance import LikelihoodField
+
+SENSOR_MODELS: Registry = Registry("sensor model")
+
+# From this many beam evaluations (particles x beams) on, the kernel threads
+# over particles; below, thread start-up costs more than it saves.
+PARALLEL_MIN_EVALS = 60_000
+
+
+@dataclass(frozen=True)
+class LikelihoodFieldConfig:
+    """Parameters of the likelihood-field model (Nav2 AMCL defaults).
+
+    Parameters
+    ----------
+    max_beams
+        Beams used per scan (AMCL ``max_beams``).
+    z_hit, z_rand
+        Mixture weights of the Gaussian hit term and the uniform random term.
+    sigma_hit
+        Standard deviation [m] of the hit term.
+    max_dist
+        Obstacle distance [m] at which the field is clipped
+        (``laser_likelihood_max_dist``).
+    """
+
+    max_beams: int = 60
+    z_hit: float = 0.5
+    z_rand: float = 0.5
+    sigma_hit: float = 0.2
+    max_dist: float = 2.0
+
+    def __post_init__(self) -> None:
+        if int(self.max_beams) != self.max_beams or self.max_beams < 1:
+            raise ConfigError(f"max_beams must be an integer >= 1, got {self.max_beams!r}")
+        for name in ("z_hit", "z_rand"):
+            v = getattr(self, name)
+            if not (0.0 <= v and np.isfinite(v)):
+                raise ConfigError(f"{name} must be a non-negative number, got {v!r}")
+        if not self.z_hit + self.z_rand > 0.0:
+            raise ConfigError("z_hit + z_rand must be positive")
+        for name in ("sigma_hit", "max_dist"):
+            v = getattr(self, name)
+            if not (v > 0.0 and np.isfinite(v)):
+                raise ConfigError(f"{name} must be a positive number, got {v!r}")
+
+
+def subsample_beams(n_beams: int, max_beams: int) -> np.ndarray:
+    """Indices ``(min(n_beams, max_beams),)`` of evenly spaced beams, first and last included."""
+    if n_beams <= max_beams:
+        return np.arange(n_beams)
+    if max_beams == 1:
+        return np.array([n_beams // 2])
+    return np.unique(np.round(np.linspace(0.0, n_beams - 1, max_beams)).astype(np.int64))
+
+
+def scan_endpoints_base(scan: LaserScan, max_beams: int) -> np.ndarray:
+    """Endpoints ``(M, 2)`` [m] in ``base_link`` of the subsampled, valid beams of ``scan``."""
+    r = np.asarray(scan.ranges, dtype=np.float64)
+    a = np.asarray(scan.angles, dtype=np.float64)
+    if r.shape != a.shape or r.ndim != 1:
+        raise ValueError(f"scan ranges {r.shape} and angles {a.shape} must be equal (N,) arrays")
+    idx = subsample_beams(r.size, int(max_beams))
+    r, a = r[idx], a[idx]
+    ok = np.isfinite(r) & (r > scan.range_min) & (r < scan.range_max)
+    r, a = r[ok], a[ok]
+    p_laser = np.stack([r * np.cos(a), r * np.sin(a)], axis=-1)
+    return transform_points(np.asarray(scan.T_base_laser, dtype=np.float64), p_laser).reshape(-1, 2)
+
+
+def beam_table(field: LikelihoodField, config: LikelihoodFieldConfig, range_max: float) -> np.ndarray:
+    """``(rows, cols)`` float32 table of ``pz**3`` per cell for one ``range_max`` [m]."""
+    d = field.dist
+    k = np.float32(-1.0 / (2.0 * config.sigma_hit**2))
+    pz = np.float32(config.z_hit) * np.exp(d * d * k) + np.float32(config.z_rand / range_max)
+    return np.ascontiguousarray(pz * pz * pz, dtype=np.float32)
+
+
+@SENSOR_MODELS.register("likelihood_field")
+class LikelihoodFieldModel:
+    """Nav2 AMCL's likelihood-field laser model on a fixed map.
+
+    Parameters
+    ----------
+    field
+        The obstacle distance field of the map; its ``max_dist`` must match
+        ``config.max_dist``.
+    config
+        Model parameters.
+    """
+
+    def __init__(self, field: LikelihoodField, config: LikelihoodFieldConfig | None = None) -> None:
+        config = LikelihoodFieldConfig() if config is None else config
+        if abs(field.max_dist - config.max_dist) > 1e-12:
+            raise ConfigError(
+                f"likelihood field max_dist {field.max_dist} != sensor model max_dist {config.max_dist}"
+            )
+        self.field = field
+        self.config = config
+        self._tables: dict[float, tuple[np.ndarray, float]] = {}
+
+    def _table(self, range_max: float) -> tuple[np.ndarray, float]:
+        key = float(range_max)
+        if key not in self._tables:
+            if not (key > 0.0 and np.isfinite(key)):
+                raise ConfigError(f"scan range_max must be a positive number, got {range_max!r}")
+            c = self.config
+            off = (c.z_hit * np.exp(-(c.max_dist**2) / (2.0 * c.sigma_hit**2)) + c.z_rand / key) ** 3
+            self._tables[key] = (beam_table(self.field, c, key), float(np.float32(off)))
+        return self._tables[key]
+
+    def endpoints(self, scan: LaserScan) -> np.ndarray:
+        """Endpoints ``(M, 2)`` [m] in ``base_link`` of the beams the model uses."""
+        return scan_endpoints_base(scan, self.config.max_beams)
+
+    def score(
+        self,
+        particles,
+        scan: LaserScan,
+        endpoints_base: np.ndarray | None = None,
+        out: np.ndarray | None = None,
+        parallel: bool | None = None,
+    ) -> np.ndarray:
+        """AMCL score ``p = 1 + sum_j pz_j**3`` of each particle.
+
+        Parameters
+        ----------
+        particles
+            ``(N, 3)`` poses ``T_map_base``.
+        scan
+            The scan; its ``range_max`` sets the random term.
+        endpoints_base
+            Precomputed :meth:`endpoints` of ``scan``, to skip the subsampling.
+        out
+            Optional ``(N,)`` float64 output.
+        parallel
+            Force the threaded (True) or the serial (False) kernel; by default
+            threads from :data:`PARALLEL_MIN_EVALS` beam evaluations on.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(N,)`` float64, each ``>= 1``; exactly 1 when no beam is usable.
+        """
+        p = np.ascontiguousarray(particles, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 3:
+            raise ValueError(f"particles must be (N, 3), got shape {p.shape}")
+        e = self.endpoints(scan) if endpoints_base is None else np.asarray(endpoints_base, dtype=np.float64)
+        ex = np.ascontiguousarray(e[:, 0])
+        ey = np.ascontiguousarray(e[:, 1])
+        table, off = self._table(scan.range_max)
+        if out is None:
+            out = np.empty(p.shape[0], dtype=np.float64)
+        if parallel is None:
+            parallel = p.shape[0] * ex.size >= PARALLEL_MIN_EVALS
+        kernel = likelihood_field_parallel if parallel else likelihood_field_serial
+        g = self.field.geometry
+        ox, oy, oyaw = g.origin
+        return kernel(p, ex, ey, table, ox, oy, oyaw, 1.0 / g.resolution, off, out)

@@ -1,0 +1,142 @@
+"""Numba kernels for shortest paths on a CSR graph: binary-heap Dijkstra and A*.
+
+The kernels never allocate: the caller owns the work arrays and reuses them
+between queries. A node's entries in ``g`` / ``pred_arc`` are valid only when
+``stamp[node] >= 2 * qid`` (``2 * qid`` open, ``2 * qid + 1`` settled), so a
+query touches only the nodes it explores instead of resetting ``O(n)`` arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+FOUND = 1
+NOT_FOUND = 0
+HEAP_FULL = -2
+
+
+@njit(cache=True, inline="always")
+def _push(keys, vals, size, key, val):
+    i = size
+    while i > 0:
+        parent = (i - 1) >> 1
+        if keys[parent] <= key:
+            break
+        keys[i] = keys[parent]
+        vals[i] = vals[parent]
+        i = parent
+    keys[i] = key
+    vals[i] = val
+    return size + 1
+
+
+@njit(cache=True, inline="always")
+def _pop(keys, vals, size):
+    """Remove the top (read ``vals[0]`` first); returns the new size."""
+    size -= 1
+    key = keys[size]
+    val = vals[size]
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= size:
+            break
+        if c + 1 < size and keys[c + 1] < keys[c]:
+            c += 1
+        if keys[c] >= key:
+            break
+        keys[i] = keys[c]
+        vals[i] = vals[c]
+        i = c
+    keys[i] = key
+    vals[i] = val
+    return size
+
+
+@njit(cache=True)
+def csr_search(indptr, indices, weights, xs, ys, hscale, source, target, g, pred_arc, stamp, qid, heap_keys, heap_vals):
+    """Shortest path from ``source`` to ``target`` (A* when ``hscale > 0``).
+
+    Parameters
+    ----------
+    indptr, indices, weights
+        CSR adjacency: arcs of node ``u`` are ``indptr[u]:indptr[u + 1]``.
+    xs, ys
+        Node positions, for the heuristic ``hscale * |p - p_target|``.
+    target
+        Goal node, or -1 to settle every reachable node (single-source Dijkstra).
+    g, pred_arc, stamp
+        Work arrays ``(n,)``: cost so far, arc that reached the node, stamp.
+    qid
+        This query's id (> every earlier id used with the same ``stamp``).
+    heap_keys, heap_vals
+        Heap storage; its length bounds the number of pushes.
+
+    Returns
+    -------
+    status, settled
+        ``FOUND`` / ``NOT_FOUND`` / ``HEAP_FULL``, and the number of settled nodes.
+    """
+    open_mark = 2 * qid
+    closed_mark = open_mark + 1
+    use_h = hscale > 0.0 and target >= 0
+    gx = 0.0
+    gy = 0.0
+    if target >= 0:
+        gx = xs[target]
+        gy = ys[target]
+    cap = heap_keys.shape[0]
+    g[source] = 0.0
+    pred_arc[source] = -1
+    stamp[source] = open_mark
+    h0 = 0.0
+    if use_h:
+        h0 = hscale * np.sqrt((xs[source] - gx) ** 2 + (ys[source] - gy) ** 2)
+    size = _push(heap_keys, heap_vals, 0, h0, source)
+    settled = 0
+    while size > 0:
+        u = heap_vals[0]
+        size = _pop(heap_keys, heap_vals, size)
+        if stamp[u] == closed_mark:
+            continue
+        stamp[u] = closed_mark
+        settled += 1
+        if u == target:
+            return FOUND, settled
+        gu = g[u]
+        for a in range(indptr[u], indptr[u + 1]):
+            v = indices[a]
+            nd = gu + weights[a]
+            if stamp[v] >= open_mark and nd >= g[v]:
+                continue
+            # A settled node is re-opened only if the heuristic was inconsistent (float rounding).
+            g[v] = nd
+            pred_arc[v] = a
+            stamp[v] = open_mark
+            if size >= cap:
+                return HEAP_FULL, settled
+            key = nd
+            if use_h:
+                key += hscale * np.sqrt((xs[v] - gx) ** 2 + (ys[v] - gy) ** 2)
+            size = _push(heap_keys, heap_vals, size, key, v)
+    if target < 0:
+        return FOUND, settled
+    return NOT_FOUND, settled
+
+
+@njit(cache=True)
+def trace_arcs(pred_arc, arc_tail, target):
+    """Arcs ``(K,)`` from the source to ``target``, following ``pred_arc`` back."""
+    k = 0
+    v = target
+    while pred_arc[v] >= 0:
+        k += 1
+        v = arc_tail[pred_arc[v]]
+    out = np.empty(k, dtype=np.int64)
+    v = target
+    for i in range(k - 1, -1, -1):
+        a = pred_arc[v]
+        out[i] = a
+        v = arc_tail[a]
+    return out

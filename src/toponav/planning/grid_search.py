@@ -1,0 +1,311 @@
+"""A* on occupancy grids, on an inflated cost map (Nav2-style inflation).
+
+:func:`inflate` turns an :class:`~toponav.maps.grid.OccupancyGrid` into a cost
+map: cells closer than the robot radius to a blocked cell (anything not free,
+so unknown space blocks) are lethal (``inf``); beyond that the cost decays
+exponentially to 1 at ``inflation_radius``, which keeps paths off the walls.
+:func:`astar_grid` searches any such cost grid; :class:`GridPlanner` plans
+between map-frame points on one occupancy grid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from toponav.core.errors import ConfigError, NoRoute
+from toponav.maps.grid import OccupancyGrid
+from toponav.planning import _grid_kernels as K
+
+
+def clearance(grid: OccupancyGrid) -> np.ndarray:
+    """Distance [m] from each cell centre to the nearest blocked cell's edge, ``(rows, cols)``.
+
+    It is the distance between cell centres less half a cell, so a free cell
+    beside a wall has clearance ``resolution / 2``; blocked cells have 0. A
+    grid without blocked cells has ``inf`` everywhere.
+    """
+    blocked = grid.blocked
+    if not blocked.any():
+        return np.full(grid.shape, np.inf)
+    d = ndimage.distance_transform_edt(~blocked) * grid.resolution
+    return np.where(blocked, 0.0, d - 0.5 * grid.resolution)
+
+
+def inflate(
+    grid: OccupancyGrid,
+    robot_radius: float,
+    *,
+    inflation_radius: float | None = None,
+    cost_scaling: float = 3.0,
+    weight: float = 3.0,
+) -> np.ndarray:
+    """Cost map ``(rows, cols)`` float64 for :func:`astar_grid`.
+
+    Parameters
+    ----------
+    robot_radius
+        Radius [m] of the robot: cells with clearance below it are lethal (``inf``).
+    inflation_radius
+        Clearance [m] beyond which a cell costs 1; defaults to ``robot_radius + 0.4``.
+    cost_scaling
+        Decay rate [1/m] of the extra cost, as in Nav2's inflation layer.
+    weight
+        Extra cost at the edge of the lethal zone: a cell with clearance
+        ``d`` in ``[robot_radius, inflation_radius]`` costs
+        ``1 + weight * exp(-cost_scaling * (d - robot_radius))``.
+    """
+    if inflation_radius is None:
+        inflation_radius = robot_radius + 0.4
+    if not (robot_radius >= 0 and np.isfinite(robot_radius)):
+        raise ConfigError(f"robot_radius must be >= 0, got {robot_radius!r}")
+    if not (inflation_radius >= robot_radius and np.isfinite(inflation_radius)):
+        raise ConfigError(f"inflation_radius must be >= robot_radius ({robot_radius}), got {inflation_radius!r}")
+    if not cost_scaling > 0:
+        raise ConfigError(f"cost_scaling must be positive, got {cost_scaling!r}")
+    if not (weight >= 0 and np.isfinite(weight)):
+        raise ConfigError(f"weight must be >= 0, got {weight!r}")
+    d = clearance(grid)
+    cost = np.ones(grid.shape, dtype=np.float64)
+    near = d <= inflation_radius
+    cost[near] += weight * np.exp(-cost_scaling * (d[near] - robot_radius))
+    cost[(d < robot_radius) | grid.blocked] = np.inf
+    return cost
+
+
+def _pad(cost: np.ndarray) -> np.ndarray:
+    p = np.full((cost.shape[0] + 2, cost.shape[1] + 2), np.inf)
+    p[1:-1, 1:-1] = cost
+    return p
+
+
+def _hmin(cost: np.ndarray) -> float:
+    finite = cost[np.isfinite(cost)]
+    return float(finite.min()) if finite.size else 0.0
+
+
+def _check_cost(cost: np.ndarray) -> np.ndarray:
+    c = np.asarray(cost, dtype=np.float64)
+    if c.ndim != 2 or min(c.shape) < 1:
+        raise ConfigError(f"the cost grid must be 2-D (rows, cols), got shape {c.shape}")
+    if np.any(np.isnan(c)) or np.any(c <= 0) or np.any(c == -np.inf):
+        raise ConfigError("grid costs must be positive (inf for lethal cells, no NaN)")
+    return c
+
+
+def _search_padded(padded: np.ndarray, hmin: float, start, goal, corner_cutting: bool) -> np.ndarray:
+    rows, cols = padded.shape[0] - 2, padded.shape[1] - 2
+    cells = []
+    for name, rc in (("start", start), ("goal", goal)):
+        r, c = (int(v) for v in np.asarray(rc).reshape(-1)[:2])
+        if not (0 <= r < rows and 0 <= c < cols):
+            raise NoRoute(f"{name} cell ({r}, {c}) is outside the {rows} x {cols} grid")
+        if padded[r + 1, c + 1] == np.inf:
+            raise NoRoute(f"{name} cell ({r}, {c}) is lethal")
+        cells.append((r + 1) * (cols + 2) + (c + 1))
+    path, _ = K.astar_padded(padded.reshape(-1), cols + 2, cells[0], cells[1], hmin, corner_cutting)
+    if len(path) == 0:
+        raise NoRoute(
+            f"no path from cell ({int(start[0])}, {int(start[1])}) to cell ({int(goal[0])}, {int(goal[1])}):"
+            " they are not connected through non-lethal cells"
+        )
+    return path
+
+
+def astar_grid(passable_cost, start, goal, *, corner_cutting: bool = False) -> np.ndarray:
+    """Cheapest 8-connected path on a cost grid.
+
+    Parameters
+    ----------
+    passable_cost
+        ``(rows, cols)`` positive cell costs, ``inf`` for lethal cells. A move
+        between neighbours costs its length in cells (1 or sqrt(2)) times the
+        mean of the two cells' costs.
+    start, goal
+        ``(2,)`` ``(row, col)`` cells.
+    corner_cutting
+        Allow a diagonal move between two lethal edge neighbours' corner.
+
+    Returns
+    -------
+    np.ndarray
+        ``(K, 2)`` int64 ``(row, col)`` cells from ``start`` to ``goal``, both included.
+
+    Raises
+    ------
+    NoRoute
+        When start or goal is lethal or outside the grid, or they are not connected.
+    """
+    cost = _check_cost(passable_cost)
+    return _search_padded(_pad(cost), _hmin(cost), start, goal, corner_cutting)
+
+
+def path_cost(passable_cost, cells) -> float:
+    """Cost of a cell path ``(K, 2)`` under the move model of :func:`astar_grid`."""
+    c = np.asarray(passable_cost, dtype=np.float64)
+    p = np.asarray(cells, dtype=np.int64)
+    if len(p) < 2:
+        return 0.0
+    cc = c[p[:, 0], p[:, 1]]
+    step = np.hypot(*np.diff(p, axis=0).T)
+    return float(np.sum(step * 0.5 * (cc[:-1] + cc[1:])))
+
+
+@dataclass(frozen=True)
+class GridPlannerConfig:
+    """Parameters of :class:`GridPlanner`.
+
+    Parameters
+    ----------
+    inflation_radius
+        Clearance [m] beyond which cells cost 1; None means ``robot_radius + 0.4``.
+    cost_scaling
+        Decay rate [1/m] of the inflation cost (Nav2 ``cost_scaling_factor``).
+    weight
+        Extra cost at the edge of the lethal zone (see :func:`inflate`).
+    snap_radius
+        A start or goal in a lethal cell moves to the nearest non-lethal cell
+        within this distance [m].
+    corner_cutting
+        Allow diagonal moves past a lethal edge neighbour.
+    """
+
+    inflation_radius: float | None = None
+    cost_scaling: float = 3.0
+    weight: float = 3.0
+    snap_radius: float = 0.5
+    corner_cutting: bool = False
+
+    def __post_init__(self) -> None:
+        if self.inflation_radius is not None and not (self.inflation_radius >= 0 and np.isfinite(self.inflation_radius)):
+            raise ConfigError(f"inflation_radius must be >= 0, got {self.inflation_radius!r}")
+        if not self.cost_scaling > 0:
+            raise ConfigError(f"cost_scaling must be positive, got {self.cost_scaling!r}")
+        if not (self.weight >= 0 and np.isfinite(self.weight)):
+            raise ConfigError(f"weight must be >= 0, got {self.weight!r}")
+        if not (self.snap_radius >= 0 and np.isfinite(self.snap_radius)):
+            raise ConfigError(f"snap_radius must be >= 0, got {self.snap_radius!r}")
+
+
+class GridPlanner:
+    """A* between map-frame points on an inflated occupancy grid.
+
+    Parameters
+    ----------
+    grid
+        The occupancy grid (map frame).
+    robot_radius
+        Robot radius [m]: cells closer than this to a blocked cell are lethal.
+    config
+        Inflation and snapping parameters.
+
+    The cost map is built once, in the constructor (:attr:`costmap`).
+    """
+
+    def __init__(self, grid: OccupancyGrid, robot_radius: float, config: GridPlannerConfig | None = None) -> None:
+        self.grid = grid
+        self.robot_radius = float(robot_radius)
+        self.config = config or GridPlannerConfig()
+        infl = self.config.inflation_radius
+        if infl is None:
+            infl = self.robot_radius + 0.4
+        infl = max(infl, self.robot_radius)
+        self.costmap = inflate(
+            grid, self.robot_radius, inflation_radius=infl,
+            cost_scaling=self.config.cost_scaling, weight=self.config.weight,
+        )  # fmt: skip
+        self.costmap.setflags(write=False)
+        self._padded = _pad(self.costmap)
+        self._hmin = _hmin(self.costmap)
+
+    @property
+    def lethal(self) -> np.ndarray:
+        """Mask ``(rows, cols)`` of cells the robot's centre may not enter."""
+        return np.isinf(self.costmap)
+
+    def snap(self, xy, what: str = "point") -> tuple[int, int]:
+        """The cell for map point ``xy``: its own, or the nearest non-lethal cell within ``snap_radius``.
+
+        Raises
+        ------
+        NoRoute
+            When no non-lethal cell lies within ``snap_radius``.
+        """
+        geo = self.grid.geometry
+        p = np.asarray(xy, dtype=np.float64).reshape(-1)[:2]
+        rc = geo.world_to_cell(p)
+        r, c = int(rc[0]), int(rc[1])
+        if geo.contains(rc) and np.isfinite(self.costmap[r, c]):
+            return r, c
+        k = int(np.ceil(self.config.snap_radius / geo.resolution)) + 1
+        r0, r1 = max(r - k, 0), min(r + k + 1, geo.rows)
+        c0, c1 = max(c - k, 0), min(c + k + 1, geo.cols)
+        if r0 < r1 and c0 < c1:
+            rr, cc = np.mgrid[r0:r1, c0:c1]
+            cand = np.stack([rr.ravel(), cc.ravel()], axis=-1)
+            ok = np.isfinite(self.costmap[cand[:, 0], cand[:, 1]])
+            cand = cand[ok]
+            if len(cand):
+                d = np.hypot(*(geo.cell_to_world(cand) - p).T)
+                i = int(np.argmin(d))
+                if d[i] <= self.config.snap_radius:
+                    return int(cand[i, 0]), int(cand[i, 1])
+        where = "outside the map" if not geo.contains(rc) else "in an obstacle or too close to one"
+        raise NoRoute(
+            f"{what} ({p[0]:.2f}, {p[1]:.2f}) is {where}, and no cell the robot (radius "
+            f"{self.robot_radius:.2f} m) fits in lies within {self.config.snap_radius:.2f} m of it"
+        )
+
+    def plan_cells(self, start_xy, goal_xy) -> np.ndarray:
+        """Cells ``(K, 2)`` ``(row, col)`` of the cheapest path between two map points."""
+        s = self.snap(start_xy, "start")
+        g = self.snap(goal_xy, "goal")
+        try:
+            return _search_padded(self._padded, self._hmin, s, g, self.config.corner_cutting)
+        except NoRoute:
+            sp = np.asarray(start_xy, dtype=np.float64).reshape(-1)
+            gp = np.asarray(goal_xy, dtype=np.float64).reshape(-1)
+            raise NoRoute(
+                f"no path from ({sp[0]:.2f}, {sp[1]:.2f}) to ({gp[0]:.2f}, {gp[1]:.2f}): no corridor wide"
+                f" enough for the robot (radius {self.robot_radius:.2f} m) connects them"
+            ) from None
+
+    def plan(self, start_xy, goal_xy) -> np.ndarray:
+        """Cheapest path between two map-frame points.
+
+        Parameters
+        ----------
+        start_xy, goal_xy
+            ``(2,)`` points [m] in the map frame.
+
+        Returns
+        -------
+        np.ndarray
+            ``(M, 2)`` path [m] in the map frame, ``M >= 2``: ``start_xy``,
+            the centres of the cells in between, and ``goal_xy`` (or the
+            centre of the cell the goal was snapped to).
+
+        Raises
+        ------
+        NoRoute
+            When start or goal cannot be snapped to a non-lethal cell, or no
+            path connects them.
+        """
+        sp = np.asarray(start_xy, dtype=np.float64).reshape(-1)[:2]
+        gp = np.asarray(goal_xy, dtype=np.float64).reshape(-1)[:2]
+        cells = self.plan_cells(sp, gp)
+        pts = self.grid.geometry.cell_to_world(cells)
+        geo = self.grid.geometry
+        # Where start or goal was snapped, the snapped cell's centre stays on the path.
+        seq = [sp[None, :]]
+        if not np.array_equal(geo.world_to_cell(sp), cells[0]):
+            seq.append(pts[:1])
+        seq.append(pts[1:-1])
+        seq.append(gp[None, :] if np.array_equal(geo.world_to_cell(gp), cells[-1]) else pts[-1:])
+        path = np.vstack(seq)
+        keep = np.ones(len(path), dtype=bool)
+        keep[1:] = np.any(path[1:] != path[:-1], axis=1)
+        path = path[keep]
+        return path if len(path) >= 2 else np.vstack([path, path])
