@@ -44,10 +44,13 @@ class Drive:
     scans: list[LaserScan]
 
 
+ODOM_FLOOR = np.array([0.0, 0.003, 0.002])  # lateral slip [m] and heading jitter [rad] per step
 BEAMS = np.linspace(-np.pi, np.pi, 181)[:-1]
 
 
-def make_scan(caster: Raycaster, pose: np.ndarray, rng: np.random.Generator, max_range: float = 8.0) -> LaserScan:
+def make_scan(
+    caster: Raycaster, pose: np.ndarray, rng: np.random.Generator, max_range: float = 8.0
+) -> LaserScan:
     r = caster.cast_poses(pose, BEAMS, max_range)
     hit = r < max_range
     r = np.where(hit, r + rng.normal(0.0, 0.02, r.shape), r)
@@ -85,7 +88,8 @@ def drive(
             if abs(err) <= 1e-6:
                 new_pose[:2] = pose[:2] + min(step, dist) * d / dist
             true_inc = relative(pose, new_pose)
-            noisy = true_inc * (1.0 + odom_noise * rng.standard_normal(3)) + [0.0, 0.003, 0.002] * rng.standard_normal(3)
+            scale = 1.0 + odom_noise * rng.standard_normal(3)
+            noisy = true_inc * scale + ODOM_FLOOR * rng.standard_normal(3)
             odom = compose(odom, noisy)
             pose = new_pose
             out.truth.append(pose.copy())
@@ -96,4 +100,11 @@ def drive(
 
 @pytest.fixture(scope="session")
 def rooms() -> OccupancyGrid:
+    """The two-room map (see :func:`two_rooms`)."""
     return two_rooms()
+
+
+@pytest.fixture(name="drive")
+def drive_fixture():
+    """The :func:`drive` simulator, as a fixture so tests need not import this module."""
+    return drive

@@ -46,9 +46,7 @@ def rotated_world():
     occ = np.zeros((60, 80), bool)
     occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
     occ[rng.integers(0, 60, 25), rng.integers(0, 80, 25)] = True
-    return OccupancyGrid(
-        np.where(occ, 100, 0).astype(np.int8), GridGeometry(0.1, (-1.0, 2.0, 0.4), (60, 80))
-    )
+    return OccupancyGrid(np.where(occ, 100, 0).astype(np.int8), GridGeometry(0.1, (-1.0, 2.0, 0.4), (60, 80)))
 
 
 def test_kernel_matches_the_plain_reference(rotated_world):
@@ -65,7 +63,11 @@ def test_kernel_matches_the_plain_reference(rotated_world):
     xmin, xmax, ymin, ymax = grid.geometry.bounds()
     # Particles over (and beyond) the map, so many endpoints fall off it.
     particles = np.column_stack(
-        [rng.uniform(xmin - 1, xmax + 1, 60), rng.uniform(ymin - 1, ymax + 1, 60), rng.uniform(-np.pi, np.pi, 60)]
+        [
+            rng.uniform(xmin - 1, xmax + 1, 60),
+            rng.uniform(ymin - 1, ymax + 1, 60),
+            rng.uniform(-np.pi, np.pi, 60),
+        ]
     )
     ref = _reference_score(grid, cfg, particles, scan)
     serial = model.score(particles, scan, parallel=False)

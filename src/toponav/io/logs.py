@@ -402,10 +402,14 @@ def read_log(path: str | Path, **kwargs) -> RobotLog:
 def sniff_log_format(path: Path) -> str:
     """``"cmu"`` when the first message is an ``L`` or ``O`` line, else ``"carmen"``."""
     probe = ParseReport(str(path), "?")
-    for i, line in enumerate(iter_text_lines(path, probe)):
-        tok = line.split(maxsplit=1)
-        if tok and not tok[0].startswith("#"):
-            return "cmu" if tok[0] in ("L", "O") else "carmen"
-        if i > 1000:
-            break
+    lines = iter_text_lines(path, probe)
+    try:
+        for i, line in enumerate(lines):
+            tok = line.split(maxsplit=1)
+            if tok and not tok[0].startswith("#"):
+                return "cmu" if tok[0] in ("L", "O") else "carmen"
+            if i > 1000:
+                break
+    finally:
+        lines.close()
     return "carmen"

@@ -9,16 +9,22 @@ table 8.3): short- and long-term averages ``w_fast``, ``w_slow`` of the
 measurement fit, and at each resampling every new particle is drawn uniformly
 over the free cells with probability ``max(0, 1 - w_fast / w_slow)``.
 
-Two choices differ from AMCL and are deliberate:
+Three choices differ from AMCL and are deliberate:
 
 - resampling is low-variance (systematic) and happens only when the
   effective sample size drops below ``resample_ess_ratio * N``;
 - the fit fed to ``w_fast`` / ``w_slow`` is the weighted mean, over
   particles, of ``(p - 1) / M``: the mean ``pz**3`` per usable beam, so that
   a scan with fewer usable beams (open space, max-range readings) does not
-  read as a worse fit and trigger injections. Unlike AMCL, the averages are
-  not reset after an injection, as in Thrun's algorithm, so injection keeps
-  going until the filter has found the robot again.
+  read as a worse fit and trigger injections;
+- ``w_fast`` and ``w_slow`` are bias-corrected exponential averages (a plain
+  mean of the fits so far until about ``1 / alpha`` of them have come in)
+  and are not reset after an injection, as in Thrun's algorithm. AMCL seeds
+  both with the first fit, so ``w_slow`` stays pinned to the fit of the
+  initial pose for thousands of updates, and after a tight initial pose the
+  filter keeps injecting a large share of its particles while it tracks
+  well; AMCL's reset after each injection, on the other hand, stops recovery
+  after one burst.
 
 The pose estimate is the weighted mean of the dominant cluster: the particles
 within ``cluster_radius`` / ``cluster_angle`` of the best-weighted region
@@ -39,6 +45,7 @@ from scipy import ndimage
 from toponav.core.errors import ConfigError
 from toponav.core.se2 import compose, relative, wrap_angle
 from toponav.core.types import LaserScan
+from toponav.localization._mcl_kernels import cluster_stats
 from toponav.localization.motion import sample_motion_model_odometry
 from toponav.localization.resampling import systematic_resample
 from toponav.localization.sensor_models import LikelihoodFieldConfig, LikelihoodFieldModel
@@ -47,7 +54,7 @@ from toponav.maps.grid import OccupancyGrid
 
 # Upper bound on the number of cells of the clustering histogram.
 _MAX_HIST_CELLS = 2_000_000
-_MEAN_SHIFT_STEPS = 4
+_MEAN_SHIFT_STEPS = 8
 
 
 @dataclass(frozen=True)
@@ -184,6 +191,9 @@ class MonteCarloLocalizer:
         self._force_update = True
         self._w_slow = 0.0
         self._w_fast = 0.0
+        self._ema_slow = 0.0
+        self._ema_fast = 0.0
+        self._fit_updates = 0
         self._cluster: _Cluster | None = None
         # The weighted posterior of the last update, before resampling.
         self._post_particles = self._particles
@@ -218,6 +228,9 @@ class MonteCarloLocalizer:
         self._force_update = True
         self._w_slow = 0.0
         self._w_fast = 0.0
+        self._ema_slow = 0.0
+        self._ema_fast = 0.0
+        self._fit_updates = 0
         self._set_posterior()
         # The initial pose describes the robot now: motion counts from here.
         self._odom_ref = None if self._odom_last is None else self._odom_last.copy()
@@ -294,12 +307,14 @@ class MonteCarloLocalizer:
         self.n_updates += 1
         if self.config.recovery:
             fit = (total - 1.0) / m  # weights summed to 1 before: weighted mean of (p - 1) / m
-            if self._w_slow == 0.0:
-                self._w_slow = fit
-                self._w_fast = fit
-            else:
-                self._w_slow += self.config.recovery_alpha_slow * (fit - self._w_slow)
-                self._w_fast += self.config.recovery_alpha_fast * (fit - self._w_fast)
+            self._fit_updates += 1
+            k = self._fit_updates
+            a_s, a_f = self.config.recovery_alpha_slow, self.config.recovery_alpha_fast
+            self._ema_slow += a_s * (fit - self._ema_slow)
+            self._ema_fast += a_f * (fit - self._ema_fast)
+            # Bias-corrected: until ~1/alpha fits have come in, a plain mean of them.
+            self._w_slow = self._ema_slow / (1.0 - (1.0 - a_s) ** k) if a_s > 0.0 else fit
+            self._w_fast = self._ema_fast / (1.0 - (1.0 - a_f) ** k)
         if self.n_eff < self.config.resample_ess_ratio * self.config.particles:
             self._resample()
         return True
@@ -335,12 +350,16 @@ class MonteCarloLocalizer:
     # -- read-out ------------------------------------------------------------------
     @property
     def particles(self) -> np.ndarray:
-        """``(N, 3)`` read-only particle poses ``T_map_base`` at the last filter update."""
+        """``(N, 3)`` read-only particle poses ``T_map_base`` at the last filter update.
+
+        This is the current set, after any resampling; the next update
+        replaces the array rather than writing into it.
+        """
         return _readonly(self._particles)
 
     @property
     def weights(self) -> np.ndarray:
-        """``(N,)`` read-only normalized weights."""
+        """``(N,)`` read-only normalized weights of :attr:`particles`."""
         return _readonly(self._weights)
 
     @property
@@ -365,9 +384,7 @@ class MonteCarloLocalizer:
         th = c.mean[2]
         cs, sn = math.cos(th), math.sin(th)
         # Jacobian of compose(mean, d) with respect to mean.
-        J = np.array(
-            [[1.0, 0.0, -sn * d[0] - cs * d[1]], [0.0, 1.0, cs * d[0] - sn * d[1]], [0.0, 0.0, 1.0]]
-        )
+        J = np.array([[1.0, 0.0, -sn * d[0] - cs * d[1]], [0.0, 1.0, cs * d[0] - sn * d[1]], [0.0, 0.0, 1.0]])
         return J @ c.cov @ J.T
 
     def cluster_weight(self) -> float:
@@ -398,7 +415,10 @@ class MonteCarloLocalizer:
     def _get_cluster(self) -> _Cluster:
         if self._cluster is None:
             self._cluster = _dominant_cluster(
-                self._post_particles, self._post_weights, self.config.cluster_radius, self.config.cluster_angle
+                self._post_particles,
+                self._post_weights,
+                self.config.cluster_radius,
+                self.config.cluster_angle,
             )
         return self._cluster
 
@@ -429,8 +449,7 @@ def _dominant_cluster(p: np.ndarray, w: np.ndarray, radius: float, angle: float)
         n_xy = np.floor(extent / cell).astype(np.int64) + 1
     ix = np.minimum(((p[:, 0] - lo[0]) / cell).astype(np.int64), n_xy[0] - 1)
     iy = np.minimum(((p[:, 1] - lo[1]) / cell).astype(np.int64), n_xy[1] - 1)
-    it = np.minimum(((p[:, 2] + np.pi) * (n_th / (2.0 * np.pi))).astype(np.int64), n_th - 1)
-    it = np.clip(it, 0, n_th - 1)
+    it = np.clip(((p[:, 2] + np.pi) * (n_th / (2.0 * np.pi))).astype(np.int64), 0, n_th - 1)
     flat = (ix * n_xy[1] + iy) * n_th + it
     hist = np.bincount(flat, weights=w, minlength=int(n_xy[0] * n_xy[1] * n_th)).reshape(
         int(n_xy[0]), int(n_xy[1]), n_th
@@ -440,20 +459,13 @@ def _dominant_cluster(p: np.ndarray, w: np.ndarray, radius: float, angle: float)
     near = (np.abs(ix - bx) <= 1) & (np.abs(iy - by) <= 1)
     dt = np.abs(it - bt)
     near &= np.minimum(dt, n_th - dt) <= 1
-    if not np.any(w[near] > 0.0):
-        near = np.zeros(p.shape[0], dtype=bool)
-        near[int(np.argmax(w))] = True
-    mean, _ = _weighted_pose_stats(p[near], w[near])
-    sel = near
-    for _ in range(_MEAN_SHIFT_STEPS):
-        new_sel = (np.hypot(p[:, 0] - mean[0], p[:, 1] - mean[1]) <= radius) & (
-            np.abs(wrap_angle(p[:, 2] - mean[2])) <= angle
-        )
-        if not np.any(w[new_sel] > 0.0):
-            break
-        if np.array_equal(new_sel, sel):
-            break
-        sel = new_sel
-        mean, _ = _weighted_pose_stats(p[sel], w[sel])
-    mean, cov = _weighted_pose_stats(p[sel], w[sel])
-    return _Cluster(mean=mean, cov=cov, weight=float(w[sel].sum() / total) if total > 0 else 0.0)
+    if np.any(w[near] > 0.0):
+        seed, _ = _weighted_pose_stats(p[near], w[near])
+    else:
+        seed = p[int(np.argmax(w))].copy()
+    mean = np.empty(3)
+    cov = np.empty((3, 3))
+    weight = cluster_stats(p, w, seed, radius, angle, _MEAN_SHIFT_STEPS, mean, cov)
+    if weight <= 0.0:  # an empty window: only a degenerate cloud gets here
+        mean, cov = seed, np.zeros((3, 3))
+    return _Cluster(mean=mean, cov=cov, weight=weight / total if total > 0 else 0.0)

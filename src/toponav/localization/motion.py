@@ -52,7 +52,9 @@ def odometry_delta(T_odom_base_prev, T_odom_base_now) -> tuple[float, float, flo
     T_odom_base_prev, T_odom_base_now
         ``(3,)`` odometry poses before and after the motion.
     """
-    d = relative(np.asarray(T_odom_base_prev, dtype=np.float64), np.asarray(T_odom_base_now, dtype=np.float64))
+    d = relative(
+        np.asarray(T_odom_base_prev, dtype=np.float64), np.asarray(T_odom_base_now, dtype=np.float64)
+    )
     trans = math.hypot(d[0], d[1])
     rot1 = math.atan2(d[1], d[0]) if trans > 0.0 else 0.0
     rot2 = math.remainder(float(d[2]) - rot1, 2.0 * math.pi)

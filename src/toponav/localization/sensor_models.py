@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from toponav.core.errors import ConfigError
@@ -184,7 +185,7 @@ class LikelihoodFieldModel:
         if out is None:
             out = np.empty(p.shape[0], dtype=np.float64)
         if parallel is None:
-            parallel = p.shape[0] * ex.size >= PARALLEL_MIN_EVALS
+            parallel = p.shape[0] * ex.size >= PARALLEL_MIN_EVALS and numba.get_num_threads() > 1
         kernel = likelihood_field_parallel if parallel else likelihood_field_serial
         g = self.field.geometry
         ox, oy, oyaw = g.origin

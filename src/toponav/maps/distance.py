@@ -40,7 +40,7 @@ def _check_mask(mask) -> np.ndarray:
 
 
 def _distance_cells_f32(m: np.ndarray) -> np.ndarray:
-    """Correctly rounded float32 distance [cells] to the nearest True cell (some True cell)."""
+    """Correctly rounded float32 distance [cells] to the nearest True cell; needs one True cell."""
     # distanceTransform measures to the nearest zero pixel.
     src = np.ascontiguousarray((~m).astype(np.uint8))
     return cv2.distanceTransform(src, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)

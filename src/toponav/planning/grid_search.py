@@ -10,6 +10,7 @@ between map-frame points on one occupancy grid.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,46 +76,66 @@ def inflate(
     return cost
 
 
-def _pad(cost: np.ndarray) -> np.ndarray:
-    p = np.full((cost.shape[0] + 2, cost.shape[1] + 2), np.inf)
-    p[1:-1, 1:-1] = cost
-    return p
-
-
-def _hmin(cost: np.ndarray) -> float:
-    finite = cost[np.isfinite(cost)]
-    return float(finite.min()) if finite.size else 0.0
-
-
-def _check_cost(cost: np.ndarray) -> np.ndarray:
-    c = np.asarray(cost, dtype=np.float64)
+def _check_cost(cost) -> tuple[np.ndarray, float]:
+    c = np.ascontiguousarray(cost, dtype=np.float64)
     if c.ndim != 2 or min(c.shape) < 1:
         raise ConfigError(f"the cost grid must be 2-D (rows, cols), got shape {c.shape}")
-    if np.any(np.isnan(c)) or np.any(c <= 0) or np.any(c == -np.inf):
-        raise ConfigError("grid costs must be positive (inf for lethal cells, no NaN)")
-    return c
+    lo = float(c.min())  # NaN if any NaN; <= 0 if any cell is; inf only if every cell is lethal
+    if not lo > 0.0:
+        raise ConfigError(f"grid costs must be positive (inf for lethal cells), found {lo!r}")
+    return c, lo if np.isfinite(lo) else 0.0
 
 
-def _search_padded(padded: np.ndarray, hmin: float, start, goal, corner_cutting: bool) -> np.ndarray:
-    rows, cols = padded.shape[0] - 2, padded.shape[1] - 2
+class _Workspace:
+    """Reusable A* work arrays for one grid size (``g`` stays all ``inf`` between searches)."""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.g = np.full(n, np.inf)
+        self.touched = np.empty(n, dtype=np.int32)
+        self.lock = threading.Lock()
+
+
+_local = threading.local()
+
+
+def _workspace(n: int) -> _Workspace:
+    # One per thread, for the most recent grid size only (bounds the memory held).
+    ws = getattr(_local, "ws", None)
+    if ws is None or ws.n != n:
+        ws = _local.ws = _Workspace(n)
+    return ws
+
+
+def _search(
+    cost: np.ndarray, hmin: float, start, goal, corner_cutting: bool, ws: _Workspace | None = None
+) -> np.ndarray:
+    rows, cols = cost.shape
     cells = []
     for name, rc in (("start", start), ("goal", goal)):
         r, c = (int(v) for v in np.asarray(rc).reshape(-1)[:2])
         if not (0 <= r < rows and 0 <= c < cols):
             raise NoRoute(f"{name} cell ({r}, {c}) is outside the {rows} x {cols} grid")
-        if padded[r + 1, c + 1] == np.inf:
+        if cost[r, c] == np.inf:
             raise NoRoute(f"{name} cell ({r}, {c}) is lethal")
-        cells.append((r + 1) * (cols + 2) + (c + 1))
-    path, _ = K.astar_padded(padded.reshape(-1), cols + 2, cells[0], cells[1], hmin, corner_cutting)
+        cells.append((r, c))
+    (sr, sc), (gr, gc) = cells
+    if cost.size >= np.iinfo(np.int32).max:
+        raise ConfigError(f"the grid is too large ({cost.size} cells)")
+    ws = ws or _workspace(cost.size)
+    with ws.lock:
+        path, _expanded = K.astar_flat(
+            cost.reshape(-1), rows, cols, sr * cols + sc, gr * cols + gc, hmin, corner_cutting,
+            ws.g, ws.touched,
+        )  # fmt: skip
     if len(path) == 0:
         raise NoRoute(
-            f"no path from cell ({int(start[0])}, {int(start[1])}) to cell ({int(goal[0])}, {int(goal[1])}):"
-            " they are not connected through non-lethal cells"
+            f"no path from cell ({sr}, {sc}) to cell ({gr}, {gc}): they are not connected through non-lethal cells"
         )
     return path
 
 
-def astar_grid(passable_cost, start, goal, *, corner_cutting: bool = False) -> np.ndarray:
+def astar_grid(passable_cost, start, goal, *, corner_cutting: bool = True) -> np.ndarray:
     """Cheapest 8-connected path on a cost grid.
 
     Parameters
@@ -126,7 +147,10 @@ def astar_grid(passable_cost, start, goal, *, corner_cutting: bool = False) -> n
     start, goal
         ``(2,)`` ``(row, col)`` cells.
     corner_cutting
-        Allow a diagonal move between two lethal edge neighbours' corner.
+        Allow a diagonal move when one of the two cells beside it is lethal
+        (as pyastar2d and Nav2's planners do). On an inflated cost map this
+        is harmless; on a raw grid with one-cell diagonal walls pass False,
+        or the path slips through the wall's staircase.
 
     Returns
     -------
@@ -138,8 +162,8 @@ def astar_grid(passable_cost, start, goal, *, corner_cutting: bool = False) -> n
     NoRoute
         When start or goal is lethal or outside the grid, or they are not connected.
     """
-    cost = _check_cost(passable_cost)
-    return _search_padded(_pad(cost), _hmin(cost), start, goal, corner_cutting)
+    cost, hmin = _check_cost(passable_cost)
+    return _search(cost, hmin, start, goal, corner_cutting)
 
 
 def path_cost(passable_cost, cells) -> float:
@@ -169,14 +193,15 @@ class GridPlannerConfig:
         A start or goal in a lethal cell moves to the nearest non-lethal cell
         within this distance [m].
     corner_cutting
-        Allow diagonal moves past a lethal edge neighbour.
+        Allow diagonal moves past a lethal edge neighbour (see :func:`astar_grid`);
+        safe here because lethal zones are inflated by the robot radius.
     """
 
     inflation_radius: float | None = None
     cost_scaling: float = 3.0
     weight: float = 3.0
     snap_radius: float = 0.5
-    corner_cutting: bool = False
+    corner_cutting: bool = True
 
     def __post_init__(self) -> None:
         if self.inflation_radius is not None and not (self.inflation_radius >= 0 and np.isfinite(self.inflation_radius)):
@@ -217,8 +242,8 @@ class GridPlanner:
             cost_scaling=self.config.cost_scaling, weight=self.config.weight,
         )  # fmt: skip
         self.costmap.setflags(write=False)
-        self._padded = _pad(self.costmap)
-        self._hmin = _hmin(self.costmap)
+        self._hmin = _check_cost(self.costmap)[1]
+        self._ws = _Workspace(self.costmap.size)
 
     @property
     def lethal(self) -> np.ndarray:
@@ -263,7 +288,7 @@ class GridPlanner:
         s = self.snap(start_xy, "start")
         g = self.snap(goal_xy, "goal")
         try:
-            return _search_padded(self._padded, self._hmin, s, g, self.config.corner_cutting)
+            return _search(self.costmap, self._hmin, s, g, self.config.corner_cutting, self._ws)
         except NoRoute:
             sp = np.asarray(start_xy, dtype=np.float64).reshape(-1)
             gp = np.asarray(goal_xy, dtype=np.float64).reshape(-1)

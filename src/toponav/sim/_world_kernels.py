@@ -4,8 +4,8 @@ The clearance field is kept on the grid's *vertices* (cell corners): the exact
 distance from each corner to the nearest solid cell, taken as a closed square.
 Because that distance is 1-Lipschitz, ``max_k(V_k - |p - corner_k|)`` over the
 four corners of the cell holding ``p`` is a lower bound on the true distance
-from ``p`` to the nearest solid square, at most half a cell diagonal below it
-when ``p`` sits at a cell centre and exact at the corners.
+from ``p`` to the nearest solid square: exact at the corners, and at most twice
+the distance to the nearest corner (one cell diagonal) below the truth.
 """
 
 from __future__ import annotations

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from toponav.core.types import LaserScan, LidarSpec
+from toponav.sim._lidar_kernels import corrupt
 from toponav.sim.world import World
 
 
@@ -12,7 +13,9 @@ class LidarSim:
     """Scans a :class:`World` with the beams of a :class:`LidarSpec`.
 
     The true range of each beam comes from raycasting the world's solid cells
-    (``max_range`` when nothing is hit). A beam that hits something gets
+    with :class:`toponav.maps.raycast.Raycaster` (``max_range`` when nothing is
+    hit within range; a ray leaving the grid hits nothing, so give worlds a
+    solid or unknown border, as the generated ones have). A beam that hits something gets
     Gaussian noise of standard deviation ``range_noise`` and is clipped to
     ``[min_range, max_range]``; then, independently per beam, it spuriously
     reads ``max_range`` with probability ``max_range_prob`` and drops out
@@ -53,14 +56,9 @@ class LidarSim:
         r = self.true_ranges(T_world_base)
         noise = self.rng.standard_normal(self._n)
         u = self.rng.random((2, self._n))
-        hit = r < s.max_range
-        if s.range_noise > 0.0:
-            r = np.where(hit, r + s.range_noise * noise, r)
-        np.clip(r, s.min_range, s.max_range, out=r)
-        if s.max_range_prob > 0.0:
-            r[u[0] < s.max_range_prob] = s.max_range
-        if s.dropout_prob > 0.0:
-            r[u[1] < s.dropout_prob] = np.nan
+        corrupt(
+            r, noise, u[0], u[1], s.range_noise, s.min_range, s.max_range, s.max_range_prob, s.dropout_prob
+        )
         return LaserScan(
             ranges=r,
             angles=self.angles,

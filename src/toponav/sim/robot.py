@@ -29,8 +29,10 @@ class DiffDriveRobot:
     backing away works whenever the resulting pose is free.
 
     Collisions are logged as *contacts*: one record ``(t, x, y)`` when a step
-    collides after a step that did not; :attr:`collision_steps` counts every
-    colliding step.
+    collides while the robot is not already in contact. A contact lasts until
+    the robot's clearance exceeds its radius by :attr:`release_margin`, so
+    creeping on into the same wall does not count again;
+    :attr:`collision_steps` counts every colliding step.
 
     Parameters
     ----------
@@ -70,6 +72,8 @@ class DiffDriveRobot:
         self.collision_steps = 0
         self.collisions: list[tuple[float, float, float]] = []
         self._spacing = 0.5 * spec.radius
+        self.release_margin = 0.05
+        """Clearance [m] beyond the radius that ends a contact."""
 
     @property
     def pose(self) -> np.ndarray:
@@ -108,7 +112,7 @@ class DiffDriveRobot:
 
     @property
     def in_contact(self) -> bool:
-        """Whether the last step collided."""
+        """Whether the robot is in a contact (see the class docstring)."""
         return self._in_contact
 
     def step(self, cmd: Command, dt: float) -> bool:
@@ -128,7 +132,6 @@ class DiffDriveRobot:
         x, y, th = self._x, self._y, self._th
         if v == 0.0 and w == 0.0:
             self._v = self._w = 0.0
-            self._in_contact = False
             return False
         if v != 0.0 and not self.world.arc_clear((x, y, th), v, w, dt, s.radius, self._spacing):
             self._v = self._w = 0.0
@@ -150,5 +153,6 @@ class DiffDriveRobot:
         self._th = (th1 + math.pi) % (2.0 * math.pi) - math.pi
         self._v, self._w = v, w
         self._dist += abs(v) * dt
-        self._in_contact = False
+        if self._in_contact and self.world.clearance_xy(x, y) > s.radius + self.release_margin:
+            self._in_contact = False
         return False

@@ -22,10 +22,12 @@ class World:
     The field holds, for each cell corner, the exact Euclidean distance [m] to
     the nearest solid cell (a closed square of side ``resolution``).
     :meth:`clearance` returns ``max_k(V_k - |p - corner_k|)`` over the four
-    corners of the cell holding ``p``: a lower bound on the true distance from
-    ``p`` to solid space, exact at corners and at most half a cell diagonal
-    (``resolution / sqrt(2)``) below the truth. Collision checks are therefore
-    conservative by at most that much and never let a disc overlap a solid cell.
+    corners of the cell holding ``p``. Because distance is 1-Lipschitz this is
+    never above the true distance from ``p`` to solid space; it is exact at
+    the corners and below the truth by at most one cell diagonal
+    (``resolution * sqrt(2)``), by about a fifth of a cell beside a straight
+    wall. Collision checks are therefore conservative by at most that much
+    and never let a disc overlap a solid cell.
 
     Parameters
     ----------
@@ -90,7 +92,7 @@ class World:
         """Whether a disc of ``radius`` [m] centred at ``xy`` may touch solid space.
 
         ``xy`` is ``(2,)`` (returns bool) or ``(N, 2)`` (returns ``(N,)`` bool).
-        Conservative by at most half a cell diagonal; see the class docstring.
+        Conservative by at most one cell diagonal; see the class docstring.
         """
         c = self.clearance(xy)
         if isinstance(c, np.ndarray):

@@ -253,7 +253,9 @@ def check_world(
         if c < clearance:
             raise WorldGenerationError(f"place {n!r} has clearance {c:.2f} m < {clearance} m")
         if lab == 0 or lab != comp[0]:
-            raise WorldGenerationError(f"place {n!r} is not reachable from {names[0]!r} for radius {radius} m")
+            raise WorldGenerationError(
+                f"place {n!r} is not reachable from {names[0]!r} for radius {radius} m"
+            )
 
 
 # -- layouts ----------------------------------------------------------------------------------

@@ -1,0 +1,466 @@
+"""Run the project's Monte Carlo localizer over a recorded robot log.
+
+Two kinds of logs:
+
+- **Corrected logs** (a reference pose per scan, e.g. the Radish
+  ``*-corrected`` logs). Such logs hold no raw odometry, so odometry is made
+  from consecutive reference poses with relative noise (:func:`noisy_odometry`):
+  each increment, seen from the previous pose, is split into its distance
+  ``d`` (along its direction of travel) and its rotation ``dtheta``; the
+  odometry reports ``d (1 + s_t n_1)`` along the same direction and
+  ``dtheta (1 + s_r n_2)``, ``n_1, n_2 ~ N(0, 1)`` drawn afresh for every
+  increment from a generator seeded by the run's seed, and integrates them
+  from the first reference pose. ``--odom-noise 0.1,0.1`` is "10 %
+  odometry noise". Every scan's estimate is compared with its reference pose.
+- **Raw logs** (odometry only: ``mit-csail.clf``, the CMU Wean logs). The
+  log's odometry drives the filter unchanged; what is reported is the
+  **scan-to-map fit** at the estimate (:class:`ScanFit`: the share of beam
+  end points within 2 cells of an occupied cell) and, with global
+  initialisation, the log time until the filter has converged: the first
+  scan from which the running median (over ``fit_window`` scans) of the fit
+  stays at or above ``fit_threshold`` to the end of the log.
+
+The filter is :class:`~toponav.localization.mcl.MonteCarloLocalizer`;
+:func:`default_mcl_config` derives its odometry noise from the noise that
+was added, with margins for the reference poses' own errors.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from toponav.core.errors import ConfigError
+from toponav.core.se2 import compose, relative, transform_points, wrap_angle
+from toponav.core.types import LaserScan
+from toponav.localization.mcl import MCLConfig, MonteCarloLocalizer
+from toponav.maps.distance import LikelihoodField
+from toponav.maps.grid import OccupancyGrid
+
+# Odometry increments shorter than this [m] have no direction of travel.
+_SMALL_STEP = 1e-9
+
+
+def noisy_odometry(poses, trans_noise: float, rot_noise: float, rng: np.random.Generator) -> np.ndarray:
+    """Odometry ``(S, 3)`` made from consecutive poses with relative noise (see the module docstring).
+
+    Parameters
+    ----------
+    poses
+        ``(S, 3)`` reference poses ``T_map_base``.
+    trans_noise, rot_noise
+        Relative standard deviations of each increment's distance and rotation.
+    rng
+        Draws ``(S - 1, 2)`` standard normals.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(S, 3)`` odometry ``T_odom_base``, starting at ``poses[0]``.
+    """
+    P = np.asarray(poses, dtype=np.float64)
+    if P.ndim != 2 or P.shape[1] != 3:
+        raise ConfigError(f"poses must be (S, 3), got shape {P.shape}")
+    if not (trans_noise >= 0.0 and rot_noise >= 0.0):
+        raise ConfigError(f"odometry noise must be >= 0, got {trans_noise!r}, {rot_noise!r}")
+    out = np.empty_like(P)
+    if P.shape[0] == 0:
+        return out
+    d = relative(P[:-1], P[1:])
+    n = rng.standard_normal((max(P.shape[0] - 1, 0), 2))
+    dist = np.hypot(d[:, 0], d[:, 1])
+    scale = np.where(dist > _SMALL_STEP, (1.0 + trans_noise * n[:, 0]), 1.0)
+    noisy = np.column_stack([d[:, 0] * scale, d[:, 1] * scale, d[:, 2] * (1.0 + rot_noise * n[:, 1])])
+    out[0] = P[0]
+    for i in range(noisy.shape[0]):
+        out[i + 1] = compose(out[i], noisy[i])
+    return out
+
+
+class ScanFit:
+    """Share of a scan's beam end points within ``radius_cells`` cells of an occupied cell.
+
+    Parameters
+    ----------
+    grid
+        The map.
+    radius_cells
+        Tolerance in cells (distance between cell centres).
+    field
+        A precomputed :class:`~toponav.maps.distance.LikelihoodField` of ``grid``
+        whose ``max_dist`` is at least the tolerance (e.g. the filter's).
+    """
+
+    def __init__(self, grid: OccupancyGrid, radius_cells: float = 2.0, field: LikelihoodField | None = None):
+        if not (radius_cells >= 0.0 and np.isfinite(radius_cells)):
+            raise ConfigError(f"radius_cells must be >= 0, got {radius_cells!r}")
+        self.radius = float(radius_cells) * grid.resolution
+        if field is None or field.max_dist <= self.radius or field.geometry != grid.geometry:
+            field = LikelihoodField(grid, max(2.0 * self.radius, grid.resolution))
+        self.field = field
+        # Half a millimetre of slack: distances between cell centres are exact multiples.
+        self._tol = self.radius + 5e-4 * grid.resolution
+
+    def endpoints_map(self, pose, scan: LaserScan) -> np.ndarray:
+        """End points ``(M, 2)`` [m] in the map frame of the scan's valid beams, seen from ``pose``."""
+        T = compose(np.asarray(pose, dtype=np.float64), np.asarray(scan.T_base_laser, dtype=np.float64))
+        return transform_points(T, scan.points_laser(only_valid=True)).reshape(-1, 2)
+
+    def __call__(self, pose, scan: LaserScan) -> float:
+        """The fit in ``[0, 1]``; NaN when the scan has no valid beam."""
+        pts = self.endpoints_map(pose, scan)
+        if pts.shape[0] == 0:
+            return float("nan")
+        d = self.field.distance_at(pts)
+        return float(np.count_nonzero(d <= self._tol) / pts.shape[0])
+
+
+@dataclass(frozen=True)
+class LogLocalizeConfig:
+    """Parameters of :func:`localize_log`.
+
+    Parameters
+    ----------
+    particles
+        Number of particles.
+    odom_noise
+        ``(trans, rot)`` relative odometry noise added on corrected logs.
+    global_init
+        Initialise uniformly over the free cells instead of at the first pose.
+    init_pose
+        Initial pose ``(x, y, theta)`` for a raw log without global initialisation.
+    init_std
+        Standard deviation ``(x, y, theta)`` [m, m, rad] of the initial cloud.
+    diverge_m
+        A tracking run diverged when an error exceeds this [m].
+    fit_radius_cells, fit_threshold, fit_window
+        Scan-to-map fit tolerance [cells], convergence threshold, and the
+        running-median window [scans] used to decide convergence.
+    mcl
+        Filter parameters; None derives them with :func:`default_mcl_config`.
+    max_scans
+        Use only the first scans (an excerpt).
+    """
+
+    particles: int = 1000
+    odom_noise: tuple[float, float] = (0.1, 0.1)
+    global_init: bool = False
+    init_pose: tuple[float, float, float] | None = None
+    init_std: tuple[float, float, float] = (0.05, 0.05, 0.02)
+    diverge_m: float = 1.0
+    fit_radius_cells: float = 2.0
+    fit_threshold: float = 0.8
+    fit_window: int = 5
+    mcl: MCLConfig | None = None
+    max_scans: int | None = None
+
+    def __post_init__(self) -> None:
+        if int(self.particles) != self.particles or self.particles < 1:
+            raise ConfigError(f"particles must be an integer >= 1, got {self.particles!r}")
+        if len(self.odom_noise) != 2 or any(not (v >= 0.0 and math.isfinite(v)) for v in self.odom_noise):
+            raise ConfigError(f"odom_noise must be two numbers >= 0 (trans, rot), got {self.odom_noise!r}")
+        if len(self.init_std) != 3 or any(not (v >= 0.0 and math.isfinite(v)) for v in self.init_std):
+            raise ConfigError(f"init_std must be three numbers >= 0, got {self.init_std!r}")
+        if self.init_pose is not None and (
+            len(self.init_pose) != 3 or not all(math.isfinite(v) for v in self.init_pose)
+        ):
+            raise ConfigError(f"init_pose must be three finite numbers (x, y, theta), got {self.init_pose!r}")
+        if not (self.diverge_m > 0.0):
+            raise ConfigError(f"diverge_m must be positive, got {self.diverge_m!r}")
+        if not 0.0 <= self.fit_threshold <= 1.0:
+            raise ConfigError(f"fit_threshold must be in [0, 1], got {self.fit_threshold!r}")
+        if int(self.fit_window) != self.fit_window or self.fit_window < 1:
+            raise ConfigError(f"fit_window must be an integer >= 1, got {self.fit_window!r}")
+        if self.max_scans is not None and self.max_scans < 1:
+            raise ConfigError(f"max_scans must be >= 1, got {self.max_scans!r}")
+        if self.mcl is not None and not isinstance(self.mcl, MCLConfig):
+            raise ConfigError("mcl must be an MCLConfig")
+
+
+def default_mcl_config(
+    particles: int, odom_noise: tuple[float, float] = (0.1, 0.1), global_init: bool = False, **overrides
+) -> MCLConfig:
+    """Filter parameters for log runs.
+
+    The motion model's variances are those of the added noise, doubled in
+    standard deviation (``alpha1 = (2 s_r)**2``, ``alpha3 = (2 s_t)**2``),
+    plus floors for the reference poses' own errors and the raw logs'
+    unknown odometry noise (``alpha2``, ``alpha4``). Every scan is weighed
+    (``update_min_d = update_min_a = 0``: the corrected logs keep one scan
+    per 0.1 - 1 m of travel). Tracking turns recovery off; global
+    initialisation keeps it on.
+    """
+    s_t, s_r = (float(v) for v in odom_noise)
+    alphas = (max((2.0 * s_r) ** 2, 0.01), 0.005, max((2.0 * s_t) ** 2, 0.01), 0.005)
+    kw = dict(
+        particles=int(particles),
+        alphas=alphas,
+        max_beams=90,
+        sigma_hit=0.1,
+        update_min_d=0.0,
+        update_min_a=0.0,
+        resample_ess_ratio=0.5,
+    )
+    if not global_init:
+        kw.update(recovery_alpha_slow=0.0, recovery_alpha_fast=0.0)
+    kw.update(overrides)
+    return MCLConfig(**kw)
+
+
+@dataclass
+class LogLocalization:
+    """The outcome of :func:`localize_log`.
+
+    Attributes
+    ----------
+    t
+        ``(S,)`` scan times [s] as the log writes them.
+    estimate
+        ``(S, 3)`` filter estimate ``T_map_base`` after each scan.
+    reference
+        ``(S, 3)`` reference poses, or None (raw log).
+    error_m, error_rad
+        ``(S,)`` position [m] and heading [rad] error, or None.
+    fit
+        ``(S,)`` scan-to-map fit at the estimate.
+    updated
+        ``(S,)`` whether the filter weighed the scan.
+    converged
+        ``(S,)`` the filter's own convergence flag.
+    update_ms
+        ``(S,)`` wall time [ms] of the filter step.
+    summary
+        JSON-ready figures (see :func:`localize_log`).
+    """
+
+    t: np.ndarray
+    estimate: np.ndarray
+    reference: np.ndarray | None
+    error_m: np.ndarray | None
+    error_rad: np.ndarray | None
+    fit: np.ndarray
+    updated: np.ndarray
+    converged: np.ndarray
+    update_ms: np.ndarray
+    odometry: np.ndarray
+    summary: dict = field(default_factory=dict)
+
+    def records(self) -> list[dict]:
+        """One JSON-ready record per scan."""
+        out = []
+        for i in range(self.t.size):
+            r = {
+                "scan": i,
+                "t": float(self.t[i]),
+                "estimate": [float(v) for v in self.estimate[i]],
+                "fit": None if not np.isfinite(self.fit[i]) else float(self.fit[i]),
+                "updated": bool(self.updated[i]),
+                "converged": bool(self.converged[i]),
+                "update_ms": float(self.update_ms[i]),
+            }
+            if self.reference is not None:
+                r["reference"] = [float(v) for v in self.reference[i]]
+                r["error_m"] = float(self.error_m[i])
+                r["error_rad"] = float(self.error_rad[i])
+            out.append(r)
+        return out
+
+    def to_dict(self) -> dict:
+        """``{"summary": ..., "scans": [...]}``."""
+        return {"summary": self.summary, "scans": self.records()}
+
+
+def running_median(x: np.ndarray, window: int) -> np.ndarray:
+    """Trailing running median over ``window`` samples (NaNs ignored; NaN when all are)."""
+    x = np.asarray(x, dtype=np.float64)
+    out = np.full(x.shape, np.nan)
+    for i in range(x.size):
+        w = x[max(0, i - window + 1) : i + 1]
+        w = w[np.isfinite(w)]
+        if w.size:
+            out[i] = float(np.median(w))
+    return out
+
+
+def convergence_index(fit: np.ndarray, threshold: float, window: int) -> int | None:
+    """First scan from which the running median of ``fit`` stays ``>= threshold`` to the end, or None."""
+    med = running_median(fit, window)
+    ok = np.isfinite(med) & (med >= threshold)
+    # A NaN (no valid beam) neither breaks nor makes convergence.
+    ok |= ~np.isfinite(med)
+    if ok.size == 0 or not ok[-1]:
+        return None
+    bad = np.flatnonzero(~ok)
+    k = 0 if bad.size == 0 else int(bad[-1]) + 1
+    finite_after = np.isfinite(med[k:])
+    if not finite_after.any():
+        return None
+    return k + int(np.argmax(finite_after))
+
+
+def _stats(x: np.ndarray) -> dict:
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return {"median": None, "p95": None, "max": None, "mean": None}
+    return {
+        "median": float(np.median(x)),
+        "p95": float(np.percentile(x, 95)),
+        "max": float(x.max()),
+        "mean": float(x.mean()),
+    }
+
+
+def localize_log(
+    log,
+    grid: OccupancyGrid,
+    config: LogLocalizeConfig | None = None,
+    seed: int = 0,
+    progress: Callable[[int, int], None] | None = None,
+) -> LogLocalization:
+    """Run MCL over ``log`` on ``grid``.
+
+    Parameters
+    ----------
+    log
+        A :class:`~toponav.io.logs.RobotLog`.
+    grid
+        The map, in the frame of the log's reference poses (corrected logs) or
+        any frame (raw logs, which need ``global_init`` or ``init_pose``).
+    config
+        Run parameters.
+    seed
+        Seeds the odometry noise and the filter (independent streams).
+    progress
+        Called as ``progress(scans_done, scans_total)``.
+
+    Returns
+    -------
+    LogLocalization
+        Per-scan series and a summary with ``median_error_m``, ``p95_error_m``,
+        ``max_error_m``, ``median_error_rad``, ``p95_error_rad``, ``diverged``,
+        ``scans``, ``updates``, ``time_per_update_ms`` (mean wall time of the
+        steps that weighed a scan), ``fit_median``, ``fit_p05``, and with global
+        initialisation ``converged``, ``convergence_scan``,
+        ``convergence_time_s`` (log time from the first scan).
+    """
+    config = config or LogLocalizeConfig()
+    if config.max_scans is not None:
+        log = log.head(config.max_scans)
+    n = len(log)
+    if n == 0:
+        raise ConfigError("the log holds no scan")
+    ss = np.random.SeedSequence(seed)
+    rng_odom, rng_filter = (np.random.default_rng(s) for s in ss.spawn(2))
+    ref = log.reference
+    if ref is not None:
+        odom = noisy_odometry(ref, config.odom_noise[0], config.odom_noise[1], rng_odom)
+        noise = tuple(config.odom_noise)
+    else:
+        odom = np.asarray(log.odom, dtype=np.float64)
+        noise = (0.0, 0.0)
+        if not config.global_init and config.init_pose is None:
+            raise ConfigError(
+                "this log has no reference pose to start from: use global initialisation or give an initial pose"
+            )
+    mcl_cfg = config.mcl or default_mcl_config(config.particles, noise if ref is not None else (0.1, 0.1),
+                                               config.global_init)
+    if mcl_cfg.particles != config.particles and config.mcl is None:
+        mcl_cfg = replace(mcl_cfg, particles=config.particles)
+    mcl = MonteCarloLocalizer(grid, mcl_cfg, rng_filter)
+    fitter = ScanFit(grid, config.fit_radius_cells, mcl.field)
+
+    if config.global_init:
+        mcl.init_global()
+    else:
+        start = np.asarray(config.init_pose if config.init_pose is not None else ref[0], dtype=np.float64)
+        mcl.init_pose(start, np.asarray(config.init_std, dtype=np.float64))
+
+    est = np.empty((n, 3))
+    fit = np.full(n, np.nan)
+    updated = np.zeros(n, dtype=bool)
+    conv = np.zeros(n, dtype=bool)
+    ms = np.zeros(n)
+    for i, scan in enumerate(log.scans):
+        t0 = time.perf_counter()
+        updated[i] = mcl.update(odom[i], scan)
+        est[i] = mcl.estimate()
+        ms[i] = 1e3 * (time.perf_counter() - t0)
+        conv[i] = mcl.converged()
+        fit[i] = fitter(est[i], scan)
+        if progress is not None:
+            progress(i + 1, n)
+
+    res = LogLocalization(
+        t=np.asarray(log.t[:n], dtype=np.float64).copy(),
+        estimate=est,
+        reference=None if ref is None else ref[:n].copy(),
+        error_m=None,
+        error_rad=None,
+        fit=fit,
+        updated=updated,
+        converged=conv,
+        update_ms=ms,
+        odometry=odom[:n].copy(),
+    )
+    k = convergence_index(fit, config.fit_threshold, config.fit_window)
+    summary: dict = {
+        "log": getattr(log.report, "path", ""),
+        "scans": int(n),
+        "updates": int(updated.sum()),
+        "particles": int(mcl_cfg.particles),
+        "global": bool(config.global_init),
+        "odom_noise": list(noise),
+        "seed": int(seed),
+        "time_per_update_ms": float(ms[updated].mean()) if updated.any() else None,
+        "time_per_scan_ms": float(ms.mean()),
+        "fit_median": _stats(fit)["median"],
+        "fit_p05": float(np.nanpercentile(fit, 5)) if np.isfinite(fit).any() else None,
+        "fit_radius_cells": float(config.fit_radius_cells),
+        "fit_threshold": float(config.fit_threshold),
+        "fit_window": int(config.fit_window),
+        "converged": k is not None,
+        "convergence_scan": k,
+        "convergence_time_s": None if k is None else float(res.t[k] - res.t[0]),
+        "filter_converged_end": bool(conv[-1]),
+        "mcl": asdict(mcl_cfg),
+    }
+    if ref is not None:
+        err = np.hypot(est[:, 0] - ref[:n, 0], est[:, 1] - ref[:n, 1])
+        erad = np.abs(wrap_angle(est[:, 2] - ref[:n, 2]))
+        res.error_m, res.error_rad = err, erad
+        # With global initialisation, errors count from the convergence on.
+        start_i = (k if k is not None else n) if config.global_init else 0
+        e, a = _stats(err[start_i:]), _stats(erad[start_i:])
+        summary.update(
+            median_error_m=e["median"],
+            p95_error_m=e["p95"],
+            max_error_m=e["max"],
+            mean_error_m=e["mean"],
+            median_error_rad=a["median"],
+            p95_error_rad=a["p95"],
+            max_error_rad=a["max"],
+            errors_from_scan=int(start_i),
+            diverged=bool(start_i >= n or np.any(err[start_i:] > config.diverge_m)),
+            diverge_m=float(config.diverge_m),
+        )
+    else:
+        summary.update(
+            median_error_m=None,
+            p95_error_m=None,
+            median_error_rad=None,
+            diverged=k is None,
+        )
+    if k is not None:
+        after = fit[k:]
+        after = after[np.isfinite(after)]
+        summary["fit_after_convergence_median"] = float(np.median(after)) if after.size else None
+        summary["fit_after_convergence_min"] = float(after.min()) if after.size else None
+        summary["fit_after_convergence_share_ok"] = (
+            float(np.mean(after >= config.fit_threshold)) if after.size else None
+        )
+    res.summary = summary
+    return res

@@ -1,0 +1,65 @@
+name: office-comb
+seed: 0
+frame: world
+places:
+  lobby: [23.0, 2.5]
+  corridor-west-end: [1.0, 6.2]
+  corridor-east-end: [47.0, 6.2]
+  wing-a-entrance: [6.0, 6.2]
+  wing-a-end: [6.0, 27.0]
+  wing-b-entrance: [18.0, 6.2]
+  wing-b-end: [18.0, 27.0]
+  wing-c-entrance: [30.0, 6.2]
+  wing-c-end: [30.0, 27.0]
+  wing-d-entrance: [42.0, 6.2]
+  wing-d-end: [42.0, 27.0]
+  lab-1: [9.45, 9.45]
+  office-101: [9.45, 13.55]
+  office-102: [9.45, 17.7]
+  storage-1: [9.45, 21.85]
+  office-103: [9.45, 25.95]
+  office-104: [14.55, 9.45]
+  office-105: [14.55, 13.55]
+  office-106: [14.55, 17.7]
+  office-107: [14.55, 21.85]
+  office-108: [14.55, 25.95]
+  office-109: [21.45, 9.55]
+  office-110: [21.45, 14.4]
+  office-111: [21.45, 19.85]
+  office-112: [21.45, 25.3]
+  office-113: [26.55, 9.55]
+  office-114: [26.55, 14.15]
+  office-115: [26.55, 19.5]
+  meeting-a: [27.7, 26.45]
+  lab-2: [36.0, 10.1]
+  office-116: [33.45, 14.9]
+  lab-3: [33.45, 19.35]
+  lab-4: [33.45, 24.85]
+  meeting-b: [39.7, 14.25]
+  meeting-c: [39.7, 20.35]
+  office-117: [38.55, 25.45]
+  office-118: [2.55, 9.95]
+  meeting-d: [3.7, 14.3]
+  meeting-e: [3.7, 18.65]
+  office-119: [2.55, 25.0]
+  office-120: [45.45, 10.2]
+  office-121: [45.45, 15.3]
+  office-122: [45.45, 20.5]
+  meeting-f: [44.3, 26.65]
+  kitchen: [2.1, 2.5]
+  print-room: [6.45, 2.5]
+  office-123: [11.35, 2.5]
+  office-124: [16.5, 2.5]
+  restroom-women: [29.15, 2.5]
+  restroom-men: [33.35, 2.5]
+  storage-2: [37.7, 2.5]
+  office-125: [42.05, 2.5]
+  office-126: [46.05, 2.5]
+rooms: {lab-1: lab, office-101: office, office-102: office, storage-1: storage, office-103: office, office-104: office,
+  office-105: office, office-106: office, office-107: office, office-108: office, office-109: office,
+  office-110: office, office-111: office, office-112: office, office-113: office, office-114: office,
+  office-115: office, meeting-a: meeting, lab-2: lab, office-116: office, lab-3: lab, lab-4: lab, meeting-b: meeting,
+  meeting-c: meeting, office-117: office, office-118: office, meeting-d: meeting, meeting-e: meeting,
+  office-119: office, office-120: office, office-121: office, office-122: office, meeting-f: meeting,
+  lobby: lobby, kitchen: kitchen, print-room: print, office-123: office, office-124: office, restroom-women: restroom,
+  restroom-men: restroom, storage-2: storage, office-125: office, office-126: office}
