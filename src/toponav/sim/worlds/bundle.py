@@ -120,7 +120,7 @@ def export_generated(gw: GeneratedWorld, dest_dir: str | Path) -> Path:
     scenario_path = dest / "scenario.yaml"
     atomic_write_text(scenario_path, _dump(scenario_dict(gw)))
     for name in WORLD_FILES:
-        os.chmod(dest / name, 0o644)  # shareable data files, whatever the writer's temp-file mode
+
     return scenario_path
 
 
