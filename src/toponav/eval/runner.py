@@ -215,6 +215,17 @@ class RunResult:
         }
 
 
+def warm_up(scenario: Scenario) -> None:
+    """Run a few closed-loop steps of the scenario's first trial, discarding the result."""
+    world = World(scenario.world)
+    sim_rng, nav_rng = spawn_rngs(0, 2)
+    sim = Simulator(world, scenario.robot, scenario.start_world, sim_rng, dt=scenario.dt)
+    nav = make_navigator(scenario.method, scenario.robot, scenario.params, nav_rng)
+    nav.reset(scenario.prior, scenario.start_hint, scenario.goal(scenario.tasks[0]))
+    for _ in range(3):
+        sim.step(nav.step(sim.observe()))
+
+
 def default_workers() -> int:
     """All cores this process may use."""
     try:
@@ -245,6 +256,9 @@ def run_scenario(
             if on_trial:
                 on_trial(res)
     else:
+        # Compile (or load) every numba kernel once here, so forked workers inherit them
+        # instead of each compiling its own copy.
+        warm_up(scenario)
         ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
         with ProcessPoolExecutor(
             max_workers=n_workers, mp_context=ctx, initializer=_init_worker, initargs=(scenario,)

@@ -30,16 +30,22 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from toponav.core.errors import ConfigError
 from toponav.core.se2 import compose, relative, transform_points, wrap_angle
 from toponav.core.types import LaserScan
+from toponav.localization._log_localize_kernels import sum_lookups_parallel, sum_lookups_serial
 from toponav.localization.mcl import MCLConfig, MonteCarloLocalizer
+from toponav.localization.sensor_models import PARALLEL_MIN_EVALS, SENSOR_MODELS, scan_endpoints_base
 from toponav.maps.distance import LikelihoodField
 from toponav.maps.grid import OccupancyGrid
+
+BEAM_MODELS = ("product", "amcl")
+# Motion-model alphas for a raw log's own odometry (noise unknown).
+RAW_ODOMETRY_ALPHAS = (0.1, 0.01, 0.1, 0.01)
 
 # Odometry increments shorter than this [m] have no direction of travel.
 _SMALL_STEP = 1e-9
@@ -81,6 +87,117 @@ def noisy_odometry(poses, trans_noise: float, rot_noise: float, rng: np.random.G
     return out
 
 
+@dataclass(frozen=True)
+class ProductFieldConfig:
+    """Parameters of :class:`ProductFieldModel`.
+
+    Parameters
+    ----------
+    max_beams, z_hit, z_rand, sigma_hit, max_dist
+        As in :class:`~toponav.localization.sensor_models.LikelihoodFieldConfig`.
+    temperature
+        The log-likelihood sum is divided by this: neighbouring beams are not
+        independent, and a plain product would be overconfident.
+    """
+
+    max_beams: int = 90
+    z_hit: float = 0.95
+    z_rand: float = 0.05
+    sigma_hit: float = 0.05
+    max_dist: float = 2.0
+    temperature: float = 10.0
+
+    def __post_init__(self) -> None:
+        if int(self.max_beams) != self.max_beams or self.max_beams < 1:
+            raise ConfigError(f"max_beams must be an integer >= 1, got {self.max_beams!r}")
+        if not (self.z_hit >= 0.0 and self.z_rand > 0.0):
+            raise ConfigError(f"need z_hit >= 0 and z_rand > 0, got {self.z_hit!r}, {self.z_rand!r}")
+        for name in ("sigma_hit", "max_dist", "temperature"):
+            v = getattr(self, name)
+            if not (v > 0.0 and math.isfinite(v)):
+                raise ConfigError(f"{name} must be a positive number, got {v!r}")
+
+    @classmethod
+    def from_mcl(cls, mcl: MCLConfig, temperature: float) -> ProductFieldConfig:
+        """The sensor fields of ``mcl`` with ``temperature``."""
+        return cls(mcl.max_beams, mcl.z_hit, mcl.z_rand, mcl.sigma_hit, mcl.max_dist, temperature)
+
+
+@SENSOR_MODELS.register("likelihood_field_product")
+class ProductFieldModel:
+    """Likelihood field with the beams combined as a (tempered) product, as in Thrun et al.
+
+    Each usable beam end point (the same subsampling and validity rules as
+    :class:`~toponav.localization.sensor_models.LikelihoodFieldModel`) reads
+    the obstacle distance ``z`` of its cell and contributes
+    ``log pz = log(z_hit exp(-z**2 / (2 sigma_hit**2)) + z_rand / range_max)``;
+    a particle scores ``exp((L - L_max) / temperature)`` with ``L`` its sum
+    and ``L_max`` the best particle's. Unlike AMCL's ``1 + sum pz**3``, a
+    few beams that pin the pose along a corridor (its far end) weigh as
+    much as they should. The scores are relative (the best particle scores
+    1), so augmented-MCL recovery, which reads their scale, must be off.
+
+    Parameters
+    ----------
+    field
+        Obstacle distance field of an axis-aligned grid; ``max_dist`` must
+        match the configuration's.
+    config
+        Model parameters.
+    """
+
+    def __init__(self, field: LikelihoodField, config: ProductFieldConfig | None = None) -> None:
+        config = config or ProductFieldConfig()
+        if abs(field.max_dist - config.max_dist) > 1e-12:
+            raise ConfigError(f"likelihood field max_dist {field.max_dist} != model max_dist {config.max_dist}")
+        if field.geometry.rotated:
+            raise ConfigError("the product field model needs an axis-aligned grid (origin yaw 0)")
+        self.field = field
+        self.config = config
+        self._tables: dict[float, tuple[np.ndarray, float]] = {}
+
+    def _table(self, range_max: float) -> tuple[np.ndarray, float]:
+        key = float(range_max)
+        if key not in self._tables:
+            if not (key > 0.0 and math.isfinite(key)):
+                raise ConfigError(f"scan range_max must be a positive number, got {range_max!r}")
+            c = self.config
+            k = -1.0 / (2.0 * c.sigma_hit**2)
+            d = self.field.dist.astype(np.float64)
+            table = np.log(c.z_hit * np.exp(d * d * k) + c.z_rand / key).astype(np.float32)
+            off = math.log(c.z_hit * math.exp(c.max_dist**2 * k) + c.z_rand / key)
+            self._tables[key] = (np.ascontiguousarray(table), float(np.float32(off)))
+        return self._tables[key]
+
+    def endpoints(self, scan: LaserScan) -> np.ndarray:
+        """End points ``(M, 2)`` [m] in ``base_link`` of the beams the model uses."""
+        return scan_endpoints_base(scan, self.config.max_beams)
+
+    def log_likelihood(self, particles, scan: LaserScan, endpoints_base: np.ndarray | None = None) -> np.ndarray:
+        """``(N,)`` summed ``log pz`` of each particle (untempered)."""
+        p = np.ascontiguousarray(particles, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 3:
+            raise ValueError(f"particles must be (N, 3), got shape {p.shape}")
+        e = self.endpoints(scan) if endpoints_base is None else np.asarray(endpoints_base, dtype=np.float64)
+        ex = np.ascontiguousarray(e[:, 0])
+        ey = np.ascontiguousarray(e[:, 1])
+        table, off = self._table(scan.range_max)
+        out = np.empty(p.shape[0], dtype=np.float64)
+        kernel = sum_lookups_parallel if p.shape[0] * ex.size >= PARALLEL_MIN_EVALS else sum_lookups_serial
+        g = self.field.geometry
+        return kernel(p, ex, ey, table, g.origin[0], g.origin[1], 1.0 / g.resolution, off, out)
+
+    def score(self, particles, scan: LaserScan, endpoints_base: np.ndarray | None = None, out=None,
+              parallel=None) -> np.ndarray:
+        """``(N,)`` relative scores in ``(0, 1]`` (see the class docstring)."""
+        L = self.log_likelihood(particles, scan, endpoints_base)
+        s = np.exp((L - L.max()) / self.config.temperature)
+        if out is not None:
+            out[:] = s
+            return out
+        return s
+
+
 class ScanFit:
     """Share of a scan's beam end points within ``radius_cells`` cells of an occupied cell.
 
@@ -118,6 +235,27 @@ class ScanFit:
         d = self.field.distance_at(pts)
         return float(np.count_nonzero(d <= self._tol) / pts.shape[0])
 
+    def best_nearby(
+        self, pose, scan: LaserScan, radius: float = 0.3, angle: float = 0.06, steps: int = 7
+    ) -> float:
+        """Largest fit over a ``steps``**3 lattice of poses within ``radius`` [m] / ``angle`` [rad] of ``pose``.
+
+        This is the fit the map allows near the estimate: when it stays below
+        a threshold, no estimator could reach it there (the scan sees what the
+        map does not hold).
+        """
+        p_laser = scan.points_laser(only_valid=True)
+        if p_laser.shape[0] == 0:
+            return float("nan")
+        lin = np.linspace(-radius, radius, steps)
+        ang = np.linspace(-angle, angle, steps)
+        dx, dy, dth = np.meshgrid(lin, lin, ang, indexing="ij")
+        poses = np.asarray(pose, dtype=np.float64) + np.column_stack([dx.ravel(), dy.ravel(), dth.ravel()])
+        T = compose(poses, np.asarray(scan.T_base_laser, dtype=np.float64))
+        pts = transform_points(T, p_laser)  # (K, M, 2)
+        d = self.field.distance_at(pts)
+        return float((d <= self._tol).mean(axis=1).max())
+
 
 @dataclass(frozen=True)
 class LogLocalizeConfig:
@@ -140,6 +278,11 @@ class LogLocalizeConfig:
     fit_radius_cells, fit_threshold, fit_window
         Scan-to-map fit tolerance [cells], convergence threshold, and the
         running-median window [scans] used to decide convergence.
+    attainable_search
+        For every scan whose fit falls below the threshold, also find the best
+        fit within 0.3 m / 0.06 rad of the estimate (:meth:`ScanFit.best_nearby`),
+        and report a second convergence time that asks only for that
+        attainable fit where the map does not allow the threshold.
     mcl
         Filter parameters; None derives them with :func:`default_mcl_config`.
     max_scans
@@ -155,7 +298,10 @@ class LogLocalizeConfig:
     fit_radius_cells: float = 2.0
     fit_threshold: float = 0.8
     fit_window: int = 5
+    attainable_search: bool = True
     mcl: MCLConfig | None = None
+    beam_model: str = "product"
+    temperature: float = 10.0
     max_scans: int | None = None
 
     def __post_init__(self) -> None:
@@ -179,33 +325,53 @@ class LogLocalizeConfig:
             raise ConfigError(f"max_scans must be >= 1, got {self.max_scans!r}")
         if self.mcl is not None and not isinstance(self.mcl, MCLConfig):
             raise ConfigError("mcl must be an MCLConfig")
+        if self.beam_model not in BEAM_MODELS:
+            raise ConfigError(f"beam_model must be one of {', '.join(BEAM_MODELS)}, got {self.beam_model!r}")
+        if not (self.temperature > 0.0 and math.isfinite(self.temperature)):
+            raise ConfigError(f"temperature must be a positive number, got {self.temperature!r}")
+        if self.beam_model == "product" and self.mcl is not None and self.mcl.recovery:
+            raise ConfigError("the product beam model gives relative scores: turn MCL recovery off")
 
 
 def default_mcl_config(
-    particles: int, odom_noise: tuple[float, float] = (0.1, 0.1), global_init: bool = False, **overrides
+    particles: int,
+    odom_noise: tuple[float, float] | None = (0.1, 0.1),
+    global_init: bool = False,
+    beam_model: str = "product",
+    **overrides,
 ) -> MCLConfig:
     """Filter parameters for log runs.
 
-    The motion model's variances are those of the added noise, doubled in
-    standard deviation (``alpha1 = (2 s_r)**2``, ``alpha3 = (2 s_t)**2``),
-    plus floors for the reference poses' own errors and the raw logs'
-    unknown odometry noise (``alpha2``, ``alpha4``). Every scan is weighed
-    (``update_min_d = update_min_a = 0``: the corrected logs keep one scan
-    per 0.1 - 1 m of travel). Tracking turns recovery off; global
-    initialisation keeps it on.
+    The motion model's variances are those of the added noise
+    (``alpha1 = s_r**2``, ``alpha3 = s_t**2``, at least 0.01 each), plus
+    small cross terms (``alpha2 = alpha4 = 0.0005``) for the reference
+    poses' own errors. ``odom_noise=None`` means a raw log's own odometry,
+    whose noise is unknown: ``alphas = (0.1, 0.01, 0.1, 0.01)`` (about 30 %
+    of each motion component, 0.1 rad of heading per metre). Every scan is weighed (``update_min_d = update_min_a
+    = 0``: the corrected logs keep one scan per 0.1 - 1 m of travel). With
+    the ``product`` beam model the sensor model is sharp (``sigma_hit`` 5 cm,
+    ``z_hit`` 0.95) and recovery is off (its scores are relative); with
+    ``amcl`` the AMCL defaults hold, and recovery is on for global
+    initialisation only.
     """
-    s_t, s_r = (float(v) for v in odom_noise)
-    alphas = (max((2.0 * s_r) ** 2, 0.01), 0.005, max((2.0 * s_t) ** 2, 0.01), 0.005)
-    kw = dict(
+    if beam_model not in BEAM_MODELS:
+        raise ConfigError(f"beam_model must be one of {', '.join(BEAM_MODELS)}, got {beam_model!r}")
+    if odom_noise is None:
+        alphas: tuple[float, ...] = RAW_ODOMETRY_ALPHAS
+    else:
+        s_t, s_r = (float(v) for v in odom_noise)
+        alphas = (max(s_r**2, 0.01), 0.0005, max(s_t**2, 0.01), 0.0005)
+    kw: dict = dict(
         particles=int(particles),
         alphas=alphas,
         max_beams=90,
-        sigma_hit=0.1,
         update_min_d=0.0,
         update_min_a=0.0,
         resample_ess_ratio=0.5,
     )
-    if not global_init:
+    if beam_model == "product":
+        kw.update(sigma_hit=0.05, z_hit=0.95, z_rand=0.05)
+    if beam_model == "product" or not global_init:
         kw.update(recovery_alpha_slow=0.0, recovery_alpha_fast=0.0)
     kw.update(overrides)
     return MCLConfig(**kw)
@@ -247,6 +413,7 @@ class LogLocalization:
     converged: np.ndarray
     update_ms: np.ndarray
     odometry: np.ndarray
+    attainable: np.ndarray | None = None
     summary: dict = field(default_factory=dict)
 
     def records(self) -> list[dict]:
@@ -262,6 +429,8 @@ class LogLocalization:
                 "converged": bool(self.converged[i]),
                 "update_ms": float(self.update_ms[i]),
             }
+            if self.attainable is not None and np.isfinite(self.attainable[i]):
+                r["attainable_fit"] = float(self.attainable[i])
             if self.reference is not None:
                 r["reference"] = [float(v) for v in self.reference[i]]
                 r["error_m"] = float(self.error_m[i])
@@ -343,9 +512,13 @@ def localize_log(
         Per-scan series and a summary with ``median_error_m``, ``p95_error_m``,
         ``max_error_m``, ``median_error_rad``, ``p95_error_rad``, ``diverged``,
         ``scans``, ``updates``, ``time_per_update_ms`` (mean wall time of the
-        steps that weighed a scan), ``fit_median``, ``fit_p05``, and with global
-        initialisation ``converged``, ``convergence_scan``,
-        ``convergence_time_s`` (log time from the first scan).
+        steps that weighed a scan), ``fit_median``, ``fit_p05``, ``converged``,
+        ``convergence_scan``, ``convergence_time_s`` (log time from the first
+        scan to the scan from which the fit stays at or above the threshold),
+        and with ``attainable_search`` the same against the attainable fit
+        (``converged_attainable``, ``convergence_time_attainable_s``,
+        ``scans_map_limited``). On a raw log ``diverged`` means "never
+        converged", against the attainable fit when it was searched.
     """
     config = config or LogLocalizeConfig()
     if config.max_scans is not None:
@@ -366,11 +539,13 @@ def localize_log(
             raise ConfigError(
                 "this log has no reference pose to start from: use global initialisation or give an initial pose"
             )
-    mcl_cfg = config.mcl or default_mcl_config(config.particles, noise if ref is not None else (0.1, 0.1),
-                                               config.global_init)
-    if mcl_cfg.particles != config.particles and config.mcl is None:
-        mcl_cfg = replace(mcl_cfg, particles=config.particles)
+    mcl_cfg = config.mcl or default_mcl_config(
+        config.particles, noise if ref is not None else None, config.global_init, config.beam_model
+    )
     mcl = MonteCarloLocalizer(grid, mcl_cfg, rng_filter)
+    if config.beam_model == "product":
+        # The filter reads its sensor model through this attribute only.
+        mcl.sensor_model = ProductFieldModel(mcl.field, ProductFieldConfig.from_mcl(mcl_cfg, config.temperature))
     fitter = ScanFit(grid, config.fit_radius_cells, mcl.field)
 
     if config.global_init:
@@ -406,13 +581,25 @@ def localize_log(
         update_ms=ms,
         odometry=odom[:n].copy(),
     )
-    k = convergence_index(fit, config.fit_threshold, config.fit_window)
+    thr = config.fit_threshold
+    k = convergence_index(fit, thr, config.fit_window)
+    k_att = k
+    if config.attainable_search:
+        att = np.full(n, np.nan)
+        for i in np.flatnonzero(np.isfinite(fit) & (fit < thr)):
+            att[i] = max(fit[i], fitter.best_nearby(est[i], log.scans[i]))
+        res.attainable = att
+        # Where the map allows less than the threshold, ask for what it allows.
+        adjusted = np.where(np.isfinite(att), fit + thr - np.minimum(att, thr), fit)
+        k_att = convergence_index(adjusted, thr, config.fit_window)
     summary: dict = {
         "log": getattr(log.report, "path", ""),
         "scans": int(n),
         "updates": int(updated.sum()),
         "particles": int(mcl_cfg.particles),
         "global": bool(config.global_init),
+        "beam_model": config.beam_model,
+        "temperature": float(config.temperature) if config.beam_model == "product" else None,
         "odom_noise": list(noise),
         "seed": int(seed),
         "time_per_update_ms": float(ms[updated].mean()) if updated.any() else None,
@@ -426,8 +613,18 @@ def localize_log(
         "convergence_scan": k,
         "convergence_time_s": None if k is None else float(res.t[k] - res.t[0]),
         "filter_converged_end": bool(conv[-1]),
+        "first_filter_converged_s": float(res.t[int(np.argmax(conv))] - res.t[0]) if conv.any() else None,
+        "scans_below_fit_threshold": int(np.count_nonzero(np.isfinite(fit) & (fit < thr))),
         "mcl": asdict(mcl_cfg),
     }
+    if config.attainable_search:
+        att = res.attainable
+        summary.update(
+            scans_map_limited=int(np.count_nonzero(np.isfinite(att) & (att < thr))),
+            converged_attainable=k_att is not None,
+            convergence_scan_attainable=k_att,
+            convergence_time_attainable_s=None if k_att is None else float(res.t[k_att] - res.t[0]),
+        )
     if ref is not None:
         err = np.hypot(est[:, 0] - ref[:n, 0], est[:, 1] - ref[:n, 1])
         erad = np.abs(wrap_angle(est[:, 2] - ref[:n, 2]))
@@ -452,7 +649,7 @@ def localize_log(
             median_error_m=None,
             p95_error_m=None,
             median_error_rad=None,
-            diverged=k is None,
+            diverged=k_att is None,
         )
     if k is not None:
         after = fit[k:]

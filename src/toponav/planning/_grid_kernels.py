@@ -6,20 +6,20 @@ from cell ``a`` to its neighbour ``b`` costs ``step * (cost[a] + cost[b]) / 2``
 with ``step`` 1 (edge) or sqrt(2) (diagonal), in cells. The heuristic is the
 octile distance times the smallest cell cost, which is consistent.
 
-Two details keep the search fast. The open list is an implicit 4-ary heap:
-half the levels of a binary heap, measured about 25 % faster per expansion
-on a 1000 x 1000 grid. The heuristic is scaled by ``1 + TIE_BREAK`` so that,
-among nodes of (nearly) equal ``f``, the one closer to the goal is expanded
-first; on open ground this keeps the search a narrow band instead of a
-diamond, at the price of a path cost within a relative ``TIE_BREAK`` of the
-optimum.
+The heuristic is scaled by ``1 + TIE_BREAK`` so that, among nodes of
+(nearly) equal ``f``, the one closer to the goal is expanded first; on open
+ground this keeps the search a narrow band instead of a diamond, at the price
+of a path cost within a relative ``TIE_BREAK`` of the optimum.
 
-There is no closed set and no predecessor array: a popped entry is stale
-unless its key still equals ``g + h`` of its cell (keys are recomputed with
-the same float operations, so the test is exact), and the path is read back
-from ``g`` by walking from the goal to the neighbour that attains
-``g[u] = g[v] + move(v, u)``. Fewer arrays, fewer cache misses; the search
-then leaves ``g`` as it found it by resetting only the cells it touched.
+The open list is an implicit 4-ary heap: half the levels of a binary heap,
+measured about 25 % faster per expansion on a 1000 x 1000 grid.
+
+There is no predecessor array: the path is read back from ``g`` by walking
+from the goal to the neighbour that minimises ``g[v] + move(v, u)``. The
+work arrays are kept between searches and each search resets only the cells
+it touched, so a short search on a large grid costs no ``O(n)`` pass. The
+4-ary heap's pop picks the smallest child by a tournament of independent
+compares, which compiles to selects instead of mispredicted branches.
 """
 
 from __future__ import annotations
@@ -65,13 +65,25 @@ def _pop(hk, hv, size):
         c = 4 * i + 1
         if c >= size:
             break
-        e = min(c + 4, size)
-        m = c
-        mk = hk[c]
-        for q in range(c + 1, e):
-            if hk[q] < mk:
-                mk = hk[q]
-                m = q
+        if c + 3 < size:
+            # A tournament of independent compares: branch-free selects, unlike a scan.
+            k0 = hk[c]
+            k1 = hk[c + 1]
+            k2 = hk[c + 2]
+            k3 = hk[c + 3]
+            ma = c + 1 if k1 < k0 else c
+            ka = min(k0, k1)
+            mb = c + 3 if k3 < k2 else c + 2
+            kb = min(k2, k3)
+            m = mb if kb < ka else ma
+            mk = min(ka, kb)
+        else:
+            m = c
+            mk = hk[c]
+            for q in range(c + 1, size):
+                if hk[q] < mk:
+                    mk = hk[q]
+                    m = q
         if mk >= lk:
             break
         hk[i] = mk
@@ -141,7 +153,7 @@ def _trace(cost, g, rows, cols, start, goal, corner_cutting):
 
 
 @njit(cache=True)
-def astar_flat(cost, rows, cols, start, goal, hmin, corner_cutting, g, touched):
+def astar_flat(cost, rows, cols, start, goal, hmin, corner_cutting, g, closed, touched):
     """A* from flat cell ``start`` to flat cell ``goal``.
 
     Parameters
@@ -156,9 +168,10 @@ def astar_flat(cost, rows, cols, start, goal, hmin, corner_cutting, g, touched):
         Smallest finite cell cost (heuristic scale).
     corner_cutting
         Allow a diagonal move whose two edge neighbours are not both passable.
-    g
-        ``(rows * cols,)`` float64 work array, all ``inf`` on entry; left all
-        ``inf`` on return, so it can be reused without an ``O(n)`` reset.
+    g, closed
+        ``(rows * cols,)`` float64 / bool work arrays, all ``inf`` / False on
+        entry and left so on return, so they are reused without an ``O(n)``
+        reset.
     touched
         ``(rows * cols,)`` int32 work array (any content).
 
@@ -190,7 +203,6 @@ def astar_flat(cost, rows, cols, start, goal, hmin, corner_cutting, g, touched):
     found = False
     while size > 0:
         u = hv[0]
-        key = hk[0]
         _pop(hk, hv, size)
         size -= 1
         gu = g[u]
@@ -198,8 +210,9 @@ def astar_flat(cost, rows, cols, start, goal, hmin, corner_cutting, g, touched):
         uc = u - ur * P
         dr0 = ur - gr
         dc0 = uc - gc
-        if key != gu + _octile(dr0, dc0, scale):
-            continue  # stale: the cell was reached more cheaply since
+        if closed[u]:
+            continue  # a stale entry: the cell was settled from a cheaper one
+        closed[u] = True
         expanded += 1
         if u == goal:
             found = True
@@ -221,36 +234,46 @@ def astar_flat(cost, rows, cols, start, goal, hmin, corner_cutting, g, touched):
         cw = cost[u - 1] if in_w else inf
         cn = cost[u + P] if in_n else inf
         cs = cost[u - P] if in_s else inf
-        size, nt = _relax(u + 1, ce, w1, u, gu, cu, dr0, dc0 + 1, scale, g, touched, nt, hk, hv, size)
-        size, nt = _relax(u - 1, cw, w1, u, gu, cu, dr0, dc0 - 1, scale, g, touched, nt, hk, hv, size)
-        size, nt = _relax(u + P, cn, w1, u, gu, cu, dr0 + 1, dc0, scale, g, touched, nt, hk, hv, size)
-        size, nt = _relax(u - P, cs, w1, u, gu, cu, dr0 - 1, dc0, scale, g, touched, nt, hk, hv, size)
-        if corner_cutting:
-            ok_ne = in_n and in_e
-            ok_nw = in_n and in_w
-            ok_se = in_s and in_e
-            ok_sw = in_s and in_w
-        else:
-            ok_ne = cn != inf and ce != inf
-            ok_nw = cn != inf and cw != inf
-            ok_se = cs != inf and ce != inf
-            ok_sw = cs != inf and cw != inf
-        if ok_ne:
-            v = u + P + 1
-            size, nt = _relax(v, cost[v], w2, u, gu, cu, dr0 + 1, dc0 + 1, scale, g, touched, nt, hk, hv, size)
-        if ok_nw:
-            v = u + P - 1
-            size, nt = _relax(v, cost[v], w2, u, gu, cu, dr0 + 1, dc0 - 1, scale, g, touched, nt, hk, hv, size)
-        if ok_se:
-            v = u - P + 1
-            size, nt = _relax(v, cost[v], w2, u, gu, cu, dr0 - 1, dc0 + 1, scale, g, touched, nt, hk, hv, size)
-        if ok_sw:
-            v = u - P - 1
-            size, nt = _relax(v, cost[v], w2, u, gu, cu, dr0 - 1, dc0 - 1, scale, g, touched, nt, hk, hv, size)
+        for k in range(8):
+            if k == 0:
+                v, cv, dr, dc, w = u + 1, ce, dr0, dc0 + 1, w1
+            elif k == 1:
+                v, cv, dr, dc, w = u - 1, cw, dr0, dc0 - 1, w1
+            elif k == 2:
+                v, cv, dr, dc, w = u + P, cn, dr0 + 1, dc0, w1
+            elif k == 3:
+                v, cv, dr, dc, w = u - P, cs, dr0 - 1, dc0, w1
+            else:
+                if k == 4:
+                    ok, a, b, v, dr, dc = in_n and in_e, cn, ce, u + P + 1, dr0 + 1, dc0 + 1
+                elif k == 5:
+                    ok, a, b, v, dr, dc = in_n and in_w, cn, cw, u + P - 1, dr0 + 1, dc0 - 1
+                elif k == 6:
+                    ok, a, b, v, dr, dc = in_s and in_e, cs, ce, u - P + 1, dr0 - 1, dc0 + 1
+                else:
+                    ok, a, b, v, dr, dc = in_s and in_w, cs, cw, u - P - 1, dr0 - 1, dc0 - 1
+                if not ok or (not corner_cutting and (a == inf or b == inf)):
+                    continue
+                cv = cost[v]
+                w = w2
+            if cv == inf:
+                continue
+            nd = gu + w * (cu + cv)
+            gv = g[v]
+            if nd >= gv or closed[v]:
+                continue
+            if gv == inf:
+                touched[nt] = v
+                nt += 1
+            g[v] = nd
+            _push(hk, hv, size, nd + _octile(dr, dc, scale), v)
+            size += 1
     if found:
         out = _trace(cost, g, rows, cols, start, goal, corner_cutting)
     else:
         out = np.empty((0, 2), dtype=np.int64)
     for i in range(nt):
-        g[touched[i]] = inf
+        v = touched[i]
+        g[v] = inf
+        closed[v] = False
     return out, expanded

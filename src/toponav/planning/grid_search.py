@@ -87,11 +87,12 @@ def _check_cost(cost) -> tuple[np.ndarray, float]:
 
 
 class _Workspace:
-    """Reusable A* work arrays for one grid size (``g`` stays all ``inf`` between searches)."""
+    """Reusable A* work arrays for one grid size (reset by each search to their initial state)."""
 
     def __init__(self, n: int) -> None:
         self.n = n
         self.g = np.full(n, np.inf)
+        self.closed = np.zeros(n, dtype=np.bool_)
         self.touched = np.empty(n, dtype=np.int32)
         self.lock = threading.Lock()
 
@@ -126,7 +127,7 @@ def _search(
     with ws.lock:
         path, _expanded = K.astar_flat(
             cost.reshape(-1), rows, cols, sr * cols + sc, gr * cols + gc, hmin, corner_cutting,
-            ws.g, ws.touched,
+            ws.g, ws.closed, ws.touched,
         )  # fmt: skip
     if len(path) == 0:
         raise NoRoute(

@@ -15,7 +15,6 @@ Each folder holds ``world.yaml``/``world.pgm`` (the ground truth),
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +22,7 @@ import yaml
 
 from toponav.core.fileio import atomic_write_text
 from toponav.io.ros_map import save_ros_map
-from toponav.sim.worlds.catalog import DATA_DIR, WORLD_FILES
+from toponav.sim.worlds.catalog import DATA_DIR
 from toponav.sim.worlds.generators import GENERATORS, GeneratedWorld, WorldGenerationError, generate
 
 BUNDLE_SEED = 0
@@ -89,6 +88,19 @@ def scenario_dict(gw: GeneratedWorld) -> dict:
     }
 
 
+DEMO_TASKS = 3
+DEMO_TRIALS = 2
+
+
+def demo_dict(gw: GeneratedWorld) -> dict:
+    """The short scenario ``toponav demo`` runs: the first tasks of the world's scenario, two trials."""
+    doc = scenario_dict(gw)
+    doc["name"] = f"{gw.name}-demo"
+    doc["tasks"] = doc["tasks"][:DEMO_TASKS]
+    doc["trials"] = DEMO_TRIALS
+    return doc
+
+
 def _dump(doc: dict) -> str:
     return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=100)
 
@@ -98,7 +110,7 @@ def export_generated(gw: GeneratedWorld, dest_dir: str | Path) -> Path:
 
     Writes ``world.yaml``/``world.pgm``, ``plan.yaml``/``plan.pgm``,
     ``places.yaml`` (``frame: world`` and ``places: {name: [x, y]}`` [m]) and
-    ``scenario.yaml``.
+    ``scenario.yaml`` and ``demo.yaml`` (its first tasks, two trials).
 
     Returns
     -------
@@ -119,8 +131,7 @@ def export_generated(gw: GeneratedWorld, dest_dir: str | Path) -> Path:
     atomic_write_text(dest / "places.yaml", _dump(places))
     scenario_path = dest / "scenario.yaml"
     atomic_write_text(scenario_path, _dump(scenario_dict(gw)))
-    for name in WORLD_FILES:
-
+    atomic_write_text(dest / "demo.yaml", _dump(demo_dict(gw)))
     return scenario_path
 
 
