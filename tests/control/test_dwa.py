@@ -49,10 +49,15 @@ def unicycle(pose, v, w, dt=0.1):
         return np.array([x + v * dt * np.cos(th), y + v * dt * np.sin(th), th])
     r = v / w
     th2 = th + w * dt
-    return np.array([x + r * (np.sin(th2) - np.sin(th)), y - r * (np.cos(th2) - np.cos(th)), float(wrap_angle(th2))])
+    return np.array(
+        [x + r * (np.sin(th2) - np.sin(th)), y - r * (np.cos(th2) - np.cos(th)), float(wrap_angle(th2))]
+    )
 
 
-def visible(points_world, pose, max_range=10.0, fov=np.deg2rad(270)):
+FOV = np.deg2rad(270.0)
+
+
+def visible(points_world, pose, max_range=10.0, fov=FOV):
     p = transform_points(inverse(pose), points_world)
     keep = (np.hypot(*p.T) < max_range) & (np.abs(np.arctan2(p[:, 1], p[:, 0])) <= fov / 2)
     return p[keep]

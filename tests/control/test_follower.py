@@ -12,7 +12,9 @@ def step(pose, cmd, dt=0.1):
         return np.array([x + cmd.v * dt * np.cos(th), y + cmd.v * dt * np.sin(th), th])
     r = cmd.v / cmd.w
     th2 = th + cmd.w * dt
-    return np.array([x + r * (np.sin(th2) - np.sin(th)), y - r * (np.cos(th2) - np.cos(th)), float(wrap_angle(th2))])
+    return np.array(
+        [x + r * (np.sin(th2) - np.sin(th)), y - r * (np.cos(th2) - np.cos(th)), float(wrap_angle(th2))]
+    )
 
 
 def drive(pp, pose, path, steps=600):
@@ -52,7 +54,9 @@ def test_converges_onto_straight_path_and_stops_at_goal():
 def test_loop_path_is_not_reached_at_its_start():
     # A closed square: it ends where it starts. Tracking progress, the robot goes all the way round.
     corners = np.array([[0, 0], [3, 0], [3, 3], [0, 3], [0, 0]], dtype=float)
-    path = np.concatenate([np.linspace(corners[i], corners[i + 1], 31)[:-1] for i in range(4)] + [corners[-1:]])
+    path = np.concatenate(
+        [np.linspace(corners[i], corners[i + 1], 31)[:-1] for i in range(4)] + [corners[-1:]]
+    )
     pp = PurePursuit()
     cmd, reached, carrot = pp.compute(np.array([0.0, 0.0, 0.0]), path)
     assert not reached and cmd.v > 0

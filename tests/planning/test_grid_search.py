@@ -4,7 +4,14 @@ import pytest
 
 from toponav.core.errors import ConfigError, NoRoute
 from toponav.maps.grid import OccupancyGrid
-from toponav.planning.grid_search import GridPlanner, GridPlannerConfig, astar_grid, clearance, inflate, path_cost
+from toponav.planning.grid_search import (
+    GridPlanner,
+    GridPlannerConfig,
+    astar_grid,
+    clearance,
+    inflate,
+    path_cost,
+)
 
 SQ2 = np.sqrt(2.0)
 
@@ -173,7 +180,9 @@ def test_inflation_pushes_path_off_walls():
     grid = OccupancyGrid.from_masks(occ, res)
     start, goal = np.array([0.3, 0.4]), np.array([4.7, 0.4])  # both near the lower wall
     plain = GridPlanner(grid, 0.2, GridPlannerConfig(inflation_radius=0.2)).plan(start, goal)
-    inflated = GridPlanner(grid, 0.2, GridPlannerConfig(inflation_radius=1.0, cost_scaling=2.0)).plan(start, goal)
+    inflated = GridPlanner(grid, 0.2, GridPlannerConfig(inflation_radius=1.0, cost_scaling=2.0)).plan(
+        start, goal
+    )
     mid = slice(len(inflated) // 3, 2 * len(inflated) // 3)
     assert inflated[mid, 1].mean() > plain[len(plain) // 3 : 2 * len(plain) // 3, 1].mean() + 0.2
 

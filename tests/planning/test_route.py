@@ -7,7 +7,9 @@ from toponav.planning.route import EDGE_COSTS, CSRGraph, plan_route
 from toponav.topology.graph import TopoMap
 
 
-def random_map(seed: int, n: int = 60, p_edge: float = 0.08, curvy: bool = True, directed: bool = False) -> TopoMap:
+def random_map(
+    seed: int, n: int = 60, p_edge: float = 0.08, curvy: bool = True, directed: bool = False
+) -> TopoMap:
     rng = np.random.default_rng(seed)
     m = TopoMap(directed=directed)
     pts = rng.uniform(0.0, 20.0, size=(n, 2))

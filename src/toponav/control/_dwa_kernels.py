@@ -71,9 +71,9 @@ def arc_checks(v, w, length, px, py, d0, r_contact, r_body, clear_cap):
                 x = px[j]
                 y = py[j]
                 ay = abs(y)
-                if ay >= gate:
-                    continue
                 rp = r_contact[j]
+                if ay >= cl and ay >= rp:
+                    continue  # neither a contact nor a new closest point: the line is at least ay away
                 if ay < rp:
                     h = np.sqrt(rp * rp - y * y)
                     if x + h > 0.0:
@@ -103,14 +103,14 @@ def arc_checks(v, w, length, px, py, d0, r_contact, r_body, clear_cap):
                 qy = y - R
                 rho = np.sqrt(qx * qx + qy * qy)
                 gap = abs(rho - R)
-                if gap >= gate:
-                    continue
+                rp = r_contact[j]
+                if gap >= cl and gap >= rp:
+                    continue  # neither a contact nor a new closest point: the circle is at least gap away
                 delta = np.arctan2(qy, qx) + 0.5 * np.pi
                 if delta < 0.0:
                     delta += TWO_PI
                 elif delta >= TWO_PI:
                     delta -= TWO_PI
-                rp = r_contact[j]
                 if gap < rp:
                     if rho <= 0.0:
                         s_in = 0.0

@@ -101,9 +101,16 @@ class DWAConfig:
         if self.max_speed is not None and not self.max_speed > 0:
             raise ConfigError(f"dwa.max_speed must be positive, got {self.max_speed!r}")
         if self.min_speed < 0:
-            raise ConfigError(f"dwa.min_speed must be >= 0 (reversing is not supported), got {self.min_speed!r}")
+            raise ConfigError(
+                f"dwa.min_speed must be >= 0 (reversing is not supported), got {self.min_speed!r}"
+            )
         for name in (
-            "heading_weight", "progress_weight", "clearance_weight", "free_weight", "speed_weight", "preferred_weight"
+            "heading_weight",
+            "progress_weight",
+            "clearance_weight",
+            "free_weight",
+            "speed_weight",
+            "preferred_weight",
         ):
             if not getattr(self, name) >= 0:
                 raise ConfigError(f"dwa.{name} must be >= 0, got {getattr(self, name)!r}")
@@ -143,7 +150,9 @@ class DynamicWindow:
         vmax = self.robot.max_speed if self.config.max_speed is None else self.config.max_speed
         self.max_speed = float(min(vmax, self.robot.max_speed))
         if self.config.min_speed > self.max_speed:
-            raise ConfigError(f"dwa.min_speed {self.config.min_speed} exceeds the speed limit {self.max_speed}")
+            raise ConfigError(
+                f"dwa.min_speed {self.config.min_speed} exceeds the speed limit {self.max_speed}"
+            )
         self.last: DWAResult | None = None
 
     def window(self, v_now: float, w_now: float) -> tuple[float, float, float, float]:
@@ -220,15 +229,22 @@ class DynamicWindow:
         lengths = self.required_length(cand_v)
         d0 = np.hypot(obs[:, 0], obs[:, 1])
         reach = max(float(lengths.max()) + r_body + cfg.clearance_cap, cfg.free_cap + r_safe)
-        near = d0 <= reach
+        near = np.flatnonzero(d0 <= reach)
+        near = near[np.argsort(d0[near], kind="stable")]  # nearest first: the kernel's pruning bites sooner
         px, py, d0 = obs[near, 0].copy(), obs[near, 1].copy(), d0[near]
         r_contact = np.minimum(r_safe, d0 - 1e-6)
-        s_free, clear = K.arc_checks(cand_v, cand_w, lengths, px, py, d0, r_contact, r_body, cfg.clearance_cap)
+        s_free, clear = K.arc_checks(
+            cand_v, cand_w, lengths, px, py, d0, r_contact, r_body, cfg.clearance_cap
+        )
         admissible = s_free >= lengths
         scores = np.full(len(cand_v), -np.inf)
         cands = np.stack([cand_v, cand_w], axis=-1)
 
-        if preferred is not None and admissible[0] and clear[0] >= min(cfg.pass_through_clearance, cfg.clearance_cap):
+        if (
+            preferred is not None
+            and admissible[0]
+            and clear[0] >= min(cfg.pass_through_clearance, cfg.clearance_cap)
+        ):
             cmd = Command(float(cand_v[0]), float(cand_w[0]))
             self.last = DWAResult(cmd, cands, admissible, scores, "preferred")
             return cmd

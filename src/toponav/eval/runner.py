@@ -174,6 +174,10 @@ _WORKER_WORLD: World | None = None
 
 def _init_worker(scenario: Scenario) -> None:
     global _WORKER_SCENARIO, _WORKER_WORLD
+    import numba
+
+    # Trials are the unit of parallelism; threads inside a worker would only oversubscribe.
+    numba.set_num_threads(1)
     _WORKER_SCENARIO = scenario
     _WORKER_WORLD = World(scenario.world)
 
@@ -256,10 +260,11 @@ def run_scenario(
             if on_trial:
                 on_trial(res)
     else:
-        # Compile (or load) every numba kernel once here, so forked workers inherit them
-        # instead of each compiling its own copy.
+        # Compile every numba kernel once here, into the on-disk cache, so that the workers
+        # load them instead of each compiling its own copy. Workers are spawned, not forked:
+        # numba's thread pool is not fork-safe once it has run.
         warm_up(scenario)
-        ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
+        ctx = mp.get_context("spawn")
         with ProcessPoolExecutor(
             max_workers=n_workers, mp_context=ctx, initializer=_init_worker, initargs=(scenario,)
         ) as pool:

@@ -338,6 +338,7 @@ def default_mcl_config(
     odom_noise: tuple[float, float] | None = (0.1, 0.1),
     global_init: bool = False,
     beam_model: str = "product",
+    resolution: float = 0.05,
     **overrides,
 ) -> MCLConfig:
     """Filter parameters for log runs.
@@ -349,8 +350,9 @@ def default_mcl_config(
     whose noise is unknown: ``alphas = (0.1, 0.01, 0.1, 0.01)`` (about 30 %
     of each motion component, 0.1 rad of heading per metre). Every scan is weighed (``update_min_d = update_min_a
     = 0``: the corrected logs keep one scan per 0.1 - 1 m of travel). With
-    the ``product`` beam model the sensor model is sharp (``sigma_hit`` 5 cm,
-    ``z_hit`` 0.95) and recovery is off (its scores are relative); with
+    the ``product`` beam model the sensor model is sharp (``sigma_hit`` the
+    larger of 5 cm and the map ``resolution``, ``z_hit`` 0.95) and recovery
+    is off (its scores are relative); with
     ``amcl`` the AMCL defaults hold, and recovery is on for global
     initialisation only.
     """
@@ -370,7 +372,7 @@ def default_mcl_config(
         resample_ess_ratio=0.5,
     )
     if beam_model == "product":
-        kw.update(sigma_hit=0.05, z_hit=0.95, z_rand=0.05)
+        kw.update(sigma_hit=max(0.05, float(resolution)), z_hit=0.95, z_rand=0.05)
     if beam_model == "product" or not global_init:
         kw.update(recovery_alpha_slow=0.0, recovery_alpha_fast=0.0)
     kw.update(overrides)
@@ -540,7 +542,8 @@ def localize_log(
                 "this log has no reference pose to start from: use global initialisation or give an initial pose"
             )
     mcl_cfg = config.mcl or default_mcl_config(
-        config.particles, noise if ref is not None else None, config.global_init, config.beam_model
+        config.particles, noise if ref is not None else None, config.global_init, config.beam_model,
+        grid.resolution,
     )
     mcl = MonteCarloLocalizer(grid, mcl_cfg, rng_filter)
     if config.beam_model == "product":

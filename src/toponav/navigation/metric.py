@@ -53,7 +53,7 @@ class MetricConfig:
     z_rand: float = 0.5
     max_dist: float = 2.0
     alphas: tuple[float, float, float, float] = (0.2, 0.2, 0.2, 0.2)
-    goal_tolerance: float = 0.25
+    goal_tolerance: float = 0.15
     lookahead: float = 0.6
     replan_period_s: float = 5.0
     replan_deviation: float = 1.0

@@ -55,7 +55,9 @@ def _pop(keys, vals, size):
 
 
 @njit(cache=True)
-def csr_search(indptr, indices, weights, xs, ys, hscale, source, target, g, pred_arc, stamp, qid, heap_keys, heap_vals):
+def csr_search(
+    indptr, indices, weights, xs, ys, hscale, source, target, g, pred_arc, stamp, qid, heap_keys, heap_vals
+):
     """Shortest path from ``source`` to ``target`` (A* when ``hscale > 0``).
 
     Parameters

@@ -63,7 +63,9 @@ def inflate(
     if not (robot_radius >= 0 and np.isfinite(robot_radius)):
         raise ConfigError(f"robot_radius must be >= 0, got {robot_radius!r}")
     if not (inflation_radius >= robot_radius and np.isfinite(inflation_radius)):
-        raise ConfigError(f"inflation_radius must be >= robot_radius ({robot_radius}), got {inflation_radius!r}")
+        raise ConfigError(
+            f"inflation_radius must be >= robot_radius ({robot_radius}), got {inflation_radius!r}"
+        )
     if not cost_scaling > 0:
         raise ConfigError(f"cost_scaling must be positive, got {cost_scaling!r}")
     if not (weight >= 0 and np.isfinite(weight)):
@@ -131,7 +133,8 @@ def _search(
         )  # fmt: skip
     if len(path) == 0:
         raise NoRoute(
-            f"no path from cell ({sr}, {sc}) to cell ({gr}, {gc}): they are not connected through non-lethal cells"
+            f"no path from cell ({sr}, {sc}) to cell ({gr}, {gc}):"
+            " they are not connected through non-lethal cells"
         )
     return path
 
@@ -156,12 +159,16 @@ def astar_grid(passable_cost, start, goal, *, corner_cutting: bool = True) -> np
     Returns
     -------
     np.ndarray
-        ``(K, 2)`` int64 ``(row, col)`` cells from ``start`` to ``goal``, both included.
+        ``(K, 2)`` int64 ``(row, col)`` cells from ``start`` to ``goal``, both
+        included; its cost (:func:`path_cost`) is optimal to within a
+        relative ``1e-9`` (the search's tie-breaking, see ``_grid_kernels``).
 
     Raises
     ------
     NoRoute
         When start or goal is lethal or outside the grid, or they are not connected.
+    ConfigError
+        When the grid is not 2-D or holds NaN or non-positive costs.
     """
     cost, hmin = _check_cost(passable_cost)
     return _search(cost, hmin, start, goal, corner_cutting)
@@ -205,7 +212,9 @@ class GridPlannerConfig:
     corner_cutting: bool = True
 
     def __post_init__(self) -> None:
-        if self.inflation_radius is not None and not (self.inflation_radius >= 0 and np.isfinite(self.inflation_radius)):
+        if self.inflation_radius is not None and not (
+            self.inflation_radius >= 0 and np.isfinite(self.inflation_radius)
+        ):
             raise ConfigError(f"inflation_radius must be >= 0, got {self.inflation_radius!r}")
         if not self.cost_scaling > 0:
             raise ConfigError(f"cost_scaling must be positive, got {self.cost_scaling!r}")
@@ -230,7 +239,9 @@ class GridPlanner:
     The cost map is built once, in the constructor (:attr:`costmap`).
     """
 
-    def __init__(self, grid: OccupancyGrid, robot_radius: float, config: GridPlannerConfig | None = None) -> None:
+    def __init__(
+        self, grid: OccupancyGrid, robot_radius: float, config: GridPlannerConfig | None = None
+    ) -> None:
         self.grid = grid
         self.robot_radius = float(robot_radius)
         self.config = config or GridPlannerConfig()

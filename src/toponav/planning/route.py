@@ -127,7 +127,9 @@ class CSRGraph:
             self.ys = np.ascontiguousarray(p[:, 1])
             self.hscale = self._heuristic_scale()
         self.arc_edge = (
-            np.full(m, -1, dtype=np.int64) if arc_edge is None else np.ascontiguousarray(arc_edge, dtype=np.int64)
+            np.full(m, -1, dtype=np.int64)
+            if arc_edge is None
+            else np.ascontiguousarray(arc_edge, dtype=np.int64)
         )
         self.ids = list(ids) if ids is not None else None
         self.index = {nid: i for i, nid in enumerate(self.ids)} if self.ids is not None else None
@@ -145,7 +147,9 @@ class CSRGraph:
     def _heuristic_scale(self) -> float:
         if self.m == 0:
             return 0.0
-        d = np.hypot(self.xs[self.arc_tail] - self.xs[self.indices], self.ys[self.arc_tail] - self.ys[self.indices])
+        d = np.hypot(
+            self.xs[self.arc_tail] - self.xs[self.indices], self.ys[self.arc_tail] - self.ys[self.indices]
+        )
         pos = d > 0.0
         if not np.any(pos):
             return 0.0
@@ -225,7 +229,9 @@ class CSRGraph:
             t[i] = index[e.target]
             c = float(fn(e))
             if not (c >= 0.0 and np.isfinite(c)):
-                raise ConfigError(f"edge {e.source!r} - {e.target!r}: cost must be finite and >= 0, got {c!r}")
+                raise ConfigError(
+                    f"edge {e.source!r} - {e.target!r}: cost must be finite and >= 0, got {c!r}"
+                )
             w[i] = c
         xy = topomap.positions() if ids else np.zeros((0, 2))
         g = cls.from_arrays(len(ids), s, t, w, xy, directed=topomap.directed, ids=ids)
@@ -374,7 +380,9 @@ def plan_route(
     try:
         total, arcs = csr.shortest_path(s, t, heuristic=heuristic)
     except NoRoute:
-        raise NoRoute(f"no route from node {start_id!r} to node {goal_id!r}: they are not connected") from None
+        raise NoRoute(
+            f"no route from node {start_id!r} to node {goal_id!r}: they are not connected"
+        ) from None
     if len(arcs) == 0:
         return Route([start_id], 0.0, topomap.node(start_id).xy[None, :].copy(), [], 0.0)
     ids = csr.ids

@@ -56,7 +56,9 @@ def _as_pose(pose) -> np.ndarray:
 def _as_path(path) -> np.ndarray:
     p = np.array(path, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] != 2 or len(p) < 1 or not np.all(np.isfinite(p)):
-        raise ConfigError(f"an edge path must be an (M, 2) array of finite points, M >= 1, got shape {p.shape}")
+        raise ConfigError(
+            f"an edge path must be an (M, 2) array of finite points, M >= 1, got shape {p.shape}"
+        )
     p.setflags(write=False)
     return p
 
@@ -66,6 +68,8 @@ def polyline_length(path) -> float:
     p = np.asarray(path, dtype=np.float64)
     if len(p) < 2:
         return 0.0
+    if len(p) == 2:
+        return math.hypot(p[1, 0] - p[0, 0], p[1, 1] - p[0, 1])
     d = np.diff(p, axis=0)
     return float(np.sum(np.hypot(d[:, 0], d[:, 1])))
 
@@ -166,16 +170,21 @@ class Edge:
             raise ConfigError(f"edge {self.source!r} -> {self.target!r}: self-loops are not allowed")
         length = float(self.length)
         if not (length >= 0.0 and math.isfinite(length)):
-            raise ConfigError(f"edge {self.source!r} -> {self.target!r}: length must be >= 0, got {self.length!r}")
+            raise ConfigError(
+                f"edge {self.source!r} -> {self.target!r}: length must be >= 0, got {self.length!r}"
+            )
         cost = length if self.cost is None else float(self.cost)
         if not (cost >= 0.0 and math.isfinite(cost)):
-            raise ConfigError(f"edge {self.source!r} -> {self.target!r}: cost must be >= 0, got {self.cost!r}")
+            raise ConfigError(
+                f"edge {self.source!r} -> {self.target!r}: cost must be >= 0, got {self.cost!r}"
+            )
         if self.path is None:
             raise ConfigError(f"edge {self.source!r} -> {self.target!r}: a path (M, 2) is required")
         clash = EDGE_KEYS.intersection(self.attrs)
         if clash:
             raise ConfigError(
-                f"edge {self.source!r} -> {self.target!r}: attrs may not use the reserved keys {sorted(clash)}"
+                f"edge {self.source!r} -> {self.target!r}:"
+                f" attrs may not use the reserved keys {sorted(clash)}"
             )
         object.__setattr__(self, "length", length)
         object.__setattr__(self, "cost", cost)
@@ -384,8 +393,11 @@ class TopoMap:
 
     def _make_edge(self, source: str, target: str, length, cost, path, attrs: dict) -> Edge:
         if path is None:
-            path = np.stack([self.node(source).xy, self.node(target).xy])
-        if length is None:
+            a, b = self.node(source).pose, self.node(target).pose
+            path = np.array(((a[0], a[1]), (b[0], b[1])))
+            if length is None:
+                length = math.hypot(b[0] - a[0], b[1] - a[1])
+        elif length is None:
             length = polyline_length(path)
         return Edge(source, target, length, cost, path, attrs)
 
@@ -417,7 +429,8 @@ class TopoMap:
     def touch(self) -> None:
         """Mark the map changed: drops every derived structure."""
         self._version += 1
-        self._derived.clear()
+        if self._derived:
+            self._derived.clear()
 
     def derived(self, key: Hashable, build: Callable[[TopoMap], Any]) -> Any:
         """A structure computed from the map (search graph, KD-tree), built once per map version.
@@ -684,7 +697,9 @@ def _parse(data: Any, source: str) -> TopoMap:
     if data.get("format") != FORMAT:
         raise _fail(source, "format", f"expected {FORMAT!r}, got {data.get('format')!r}")
     if data.get("version") != VERSION:
-        raise _fail(source, "version", f"unsupported version {data.get('version')!r} (this toponav reads {VERSION})")
+        raise _fail(
+            source, "version", f"unsupported version {data.get('version')!r} (this toponav reads {VERSION})"
+        )
     frame = data.get("frame", "map")
     if not isinstance(frame, str):
         raise _fail(source, "frame", f"expected a frame name, got {frame!r}")
@@ -736,10 +751,15 @@ def _parse(data: Any, source: str) -> TopoMap:
             ends.append(nid)
         path = ed.get("path")
         if path is not None:
-            if not isinstance(path, list) or not path or not all(isinstance(p, list) and len(p) == 2 for p in path):
+            if (
+                not isinstance(path, list)
+                or not path
+                or not all(isinstance(p, list) and len(p) == 2 for p in path)
+            ):
                 raise _fail(source, f"{where}.path", "expected a list of [x, y] points")
             path = [
-                [_number(v, source, f"{where}.path[{j}][{k}]") for k, v in enumerate(p)] for j, p in enumerate(path)
+                [_number(v, source, f"{where}.path[{j}][{k}]") for k, v in enumerate(p)]
+                for j, p in enumerate(path)
             ]
         length = ed.get("length")
         if length is not None:
