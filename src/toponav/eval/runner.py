@@ -260,11 +260,11 @@ def run_scenario(
             if on_trial:
                 on_trial(res)
     else:
-        # Compile every numba kernel once here, into the on-disk cache, so that the workers
-        # load them instead of each compiling its own copy. Workers are spawned, not forked:
-        # numba's thread pool is not fork-safe once it has run.
+        # Compile every numba kernel once here, so forked workers inherit them instead of
+        # each compiling its own copy. Workers run numba single-threaded (see _init_worker):
+        # the parent's thread pool does not survive a fork.
         warm_up(scenario)
-        ctx = mp.get_context("spawn")
+        ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
         with ProcessPoolExecutor(
             max_workers=n_workers, mp_context=ctx, initializer=_init_worker, initargs=(scenario,)
         ) as pool:

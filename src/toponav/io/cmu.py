@@ -211,7 +211,9 @@ def read_wean_map(path: str | Path) -> OccupancyGrid:
                         try:
                             size = (int(dims[0]), int(dims[1]))
                         except (IndexError, ValueError) as err:
-                            raise MapFormatError(f"{path}: bad size line {s!r}, expected 'global_map[0]: SX SY'") from err
+                            raise MapFormatError(
+                                f"{path}: bad size line {s!r}, expected 'global_map[0]: SX SY'"
+                            ) from err
                         continue
                     raise MapFormatError(f"{path}: unexpected line before 'global_map[0]:': {s[:60]!r}")
                 body.append(s)

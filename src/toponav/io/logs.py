@@ -39,10 +39,13 @@ MAX_EXAMPLES = 10
 SICK_NO_RETURN = 80.0
 # Readings within this [m] of a log's largest reading belong to its no-return cluster.
 NO_RETURN_BAND = 0.25
-# A no-return cluster must hold at least this share of all readings (else the
-# largest readings are taken for real returns).
+# A no-return cluster's most frequent value holds at least this share of all
+# readings (else the largest readings are taken for real returns).
 NO_RETURN_MIN_SHARE = 0.002
+# No laser of the CARMEN era codes "no return" below this range [m].
+NO_RETURN_MIN_RANGE = 10.0
 _CHUNK = 1 << 20
+_PIECE = 1 << 12
 
 
 @dataclass
@@ -242,8 +245,8 @@ def iter_text_lines(path: Path, report: ParseReport) -> Iterator[str]:
     """Lines of a plain or gzip-compressed text file, decoded leniently.
 
     A gzip stream that ends early or is corrupt sets ``report.truncated`` and
-    ends the iteration after the last complete data; the partial last line is
-    still yielded (the reader then counts it as malformed when it is).
+    ends the iteration after the last complete line; the partial line after
+    it is counted as malformed (type ``"partial"``) and not yielded.
     Concatenated gzip members are read one after another.
     """
     try:
@@ -264,38 +267,48 @@ def iter_text_lines(path: Path, report: ParseReport) -> Iterator[str]:
             for raw in complete:
                 yield raw.decode("utf-8", errors="replace").rstrip("\r")
         if pending:
-            yield pending.decode("utf-8", errors="replace").rstrip("\r")
+            if report.truncated:
+                # A line cut by the damage can still look complete (a time stamp cut short).
+                report.lines += 1
+                report.bad_line(report.lines, "partial", "last line of a truncated gzip stream, dropped")
+            else:
+                yield pending.decode("utf-8", errors="replace").rstrip("\r")
 
 
 def _gunzip_chunks(fh, report: ParseReport) -> Iterator[bytes]:
     d = zlib.decompressobj(wbits=31)
+    fed = False  # the current member has received input
     while True:
         data = fh.read(_CHUNK)
         if not data:
-            if not d.eof:
+            if fed and not d.eof:
                 report.truncated = True
                 report.notes.append("gzip stream ends before its end-of-stream marker")
-            tail = d.flush()
-            if tail:
-                yield tail
+                tail = d.flush()
+                if tail:
+                    yield tail
             return
+        data = memoryview(data)
         while data:
+            fed = True
+            # Small pieces: on damage, everything before the bad piece is kept.
+            piece, data = data[:_PIECE], data[_PIECE:]
             try:
-                out = d.decompress(data)
+                out = d.decompress(piece)
             except zlib.error as err:
                 report.truncated = True
                 report.notes.append(f"gzip stream is corrupt ({err}); read up to the damage")
                 return
             if out:
                 yield out
-            if d.eof:
-                data = d.unused_data
-                d = zlib.decompressobj(wbits=31)
-                if data and data[:2] != b"\x1f\x8b":
-                    report.notes.append("trailing bytes after the gzip stream ignored")
-                    return
-            else:
-                data = b""
+            if not d.eof:
+                continue
+            data = memoryview(d.unused_data + bytes(data))
+            d = zlib.decompressobj(wbits=31)
+            fed = False
+            if data and not b"\x1f\x8b".startswith(bytes(data[:2])):
+                report.notes.append("trailing bytes after the gzip stream ignored")
+                return
 
 
 def open_maybe_gzip(path: Path):
@@ -321,9 +334,13 @@ def detect_no_return(ranges: list[np.ndarray], explicit: float | None = None) ->
 
     ``explicit`` wins when given. Otherwise readings at or above
     :data:`SICK_NO_RETURN` (the SICK error codes 81.83 .. 81.91 m) are no
-    return; failing that, the readings within :data:`NO_RETURN_BAND` of the
-    largest reading are, when they hold at least :data:`NO_RETURN_MIN_SHARE`
-    of all readings (the 50 m / 51.16 m codes of some Radish logs).
+    return. Failing that, a *cluster* at the top of the range is: within
+    :data:`NO_RETURN_BAND` of the largest reading (at least
+    :data:`NO_RETURN_MIN_RANGE`), one value repeats far more often than the
+    others (five times their median count, at least
+    :data:`NO_RETURN_MIN_SHARE` of all readings, at most half of them): the
+    50 m / 51.16 m codes of some Radish logs. Then every reading within the
+    band is a no return.
     """
     if explicit is not None:
         return float(explicit)
@@ -336,8 +353,15 @@ def detect_no_return(ranges: list[np.ndarray], explicit: float | None = None) ->
     if (r >= SICK_NO_RETURN).any():
         return SICK_NO_RETURN
     top = float(r.max())
+    if top < NO_RETURN_MIN_RANGE:
+        return None
     lo = top - NO_RETURN_BAND
-    if top > NO_RETURN_BAND and np.count_nonzero(r >= lo) >= max(2, NO_RETURN_MIN_SHARE * r.size):
+    _, counts = np.unique(np.round(r[r >= lo], 3), return_counts=True)
+    i = int(np.argmax(counts))
+    mode = int(counts[i])
+    others = np.delete(counts, i)
+    typical = float(np.median(others)) if others.size else 1.0
+    if mode >= max(3.0, NO_RETURN_MIN_SHARE * r.size) and mode <= 0.5 * r.size and mode >= 5.0 * typical:
         return lo
     return None
 

@@ -48,8 +48,9 @@ def sum_lookups_serial(particles, ex, ey, table, ox, oy, inv_res, off_value, out
         ``(N,)`` float64 result.
     """
     for i in range(particles.shape[0]):
-        out[i] = _sum_lookups(particles[i, 0], particles[i, 1], particles[i, 2], ex, ey, table, ox, oy, inv_res,
-                              off_value)
+        out[i] = _sum_lookups(
+            particles[i, 0], particles[i, 1], particles[i, 2], ex, ey, table, ox, oy, inv_res, off_value
+        )
     return out
 
 
@@ -57,6 +58,7 @@ def sum_lookups_serial(particles, ex, ey, table, ox, oy, inv_res, off_value, out
 def sum_lookups_parallel(particles, ex, ey, table, ox, oy, inv_res, off_value, out):
     """Threaded :func:`sum_lookups_serial`."""
     for i in prange(particles.shape[0]):
-        out[i] = _sum_lookups(particles[i, 0], particles[i, 1], particles[i, 2], ex, ey, table, ox, oy, inv_res,
-                              off_value)
+        out[i] = _sum_lookups(
+            particles[i, 0], particles[i, 1], particles[i, 2], ex, ey, table, ox, oy, inv_res, off_value
+        )
     return out

@@ -44,6 +44,9 @@ from toponav.maps.distance import LikelihoodField
 from toponav.maps.grid import OccupancyGrid
 
 BEAM_MODELS = ("product", "amcl")
+# Product-model temperatures: tracking a corrected log, and everything else.
+TRACKING_TEMPERATURE = 10.0
+GLOBAL_TEMPERATURE = 30.0
 # Motion-model alphas for a raw log's own odometry (noise unknown).
 RAW_ODOMETRY_ALPHAS = (0.1, 0.01, 0.1, 0.01)
 
@@ -98,6 +101,13 @@ class ProductFieldConfig:
     temperature
         The log-likelihood sum is divided by this: neighbouring beams are not
         independent, and a plain product would be overconfident.
+    floor
+        Score ``1 + M exp(L / temperature)`` (``M`` usable beams) instead of the
+        relative ``exp((L - L_max) / temperature)``: an absolute score in the
+        form AMCL's recovery reads (``(p - 1) / M`` is the tempered geometric
+        mean fit per beam), with a floor that caps how much one scan can
+        favour a particle over another (at ``1 + M``) and so keeps competing
+        hypotheses alive during global localization.
     """
 
     max_beams: int = 90
@@ -106,6 +116,7 @@ class ProductFieldConfig:
     sigma_hit: float = 0.05
     max_dist: float = 2.0
     temperature: float = 10.0
+    floor: bool = False
 
     def __post_init__(self) -> None:
         if int(self.max_beams) != self.max_beams or self.max_beams < 1:
@@ -118,9 +129,9 @@ class ProductFieldConfig:
                 raise ConfigError(f"{name} must be a positive number, got {v!r}")
 
     @classmethod
-    def from_mcl(cls, mcl: MCLConfig, temperature: float) -> ProductFieldConfig:
-        """The sensor fields of ``mcl`` with ``temperature``."""
-        return cls(mcl.max_beams, mcl.z_hit, mcl.z_rand, mcl.sigma_hit, mcl.max_dist, temperature)
+    def from_mcl(cls, mcl: MCLConfig, temperature: float, floor: bool = False) -> ProductFieldConfig:
+        """The sensor fields of ``mcl`` with ``temperature`` and ``floor``."""
+        return cls(mcl.max_beams, mcl.z_hit, mcl.z_rand, mcl.sigma_hit, mcl.max_dist, temperature, floor)
 
 
 @SENSOR_MODELS.register("likelihood_field_product")
@@ -134,8 +145,10 @@ class ProductFieldModel:
     a particle scores ``exp((L - L_max) / temperature)`` with ``L`` its sum
     and ``L_max`` the best particle's. Unlike AMCL's ``1 + sum pz**3``, a
     few beams that pin the pose along a corridor (its far end) weigh as
-    much as they should. The scores are relative (the best particle scores
-    1), so augmented-MCL recovery, which reads their scale, must be off.
+    much as they should. These scores are relative (the best particle scores
+    1), so augmented-MCL recovery, which reads their scale, must be off;
+    with ``floor`` the score is absolute instead (see
+    :class:`ProductFieldConfig`) and recovery works.
 
     Parameters
     ----------
@@ -149,7 +162,9 @@ class ProductFieldModel:
     def __init__(self, field: LikelihoodField, config: ProductFieldConfig | None = None) -> None:
         config = config or ProductFieldConfig()
         if abs(field.max_dist - config.max_dist) > 1e-12:
-            raise ConfigError(f"likelihood field max_dist {field.max_dist} != model max_dist {config.max_dist}")
+            raise ConfigError(
+                f"likelihood field max_dist {field.max_dist} != model max_dist {config.max_dist}"
+            )
         if field.geometry.rotated:
             raise ConfigError("the product field model needs an axis-aligned grid (origin yaw 0)")
         self.field = field
@@ -173,7 +188,9 @@ class ProductFieldModel:
         """End points ``(M, 2)`` [m] in ``base_link`` of the beams the model uses."""
         return scan_endpoints_base(scan, self.config.max_beams)
 
-    def log_likelihood(self, particles, scan: LaserScan, endpoints_base: np.ndarray | None = None) -> np.ndarray:
+    def log_likelihood(
+        self, particles, scan: LaserScan, endpoints_base: np.ndarray | None = None
+    ) -> np.ndarray:
         """``(N,)`` summed ``log pz`` of each particle (untempered)."""
         p = np.ascontiguousarray(particles, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 3:
@@ -187,11 +204,16 @@ class ProductFieldModel:
         g = self.field.geometry
         return kernel(p, ex, ey, table, g.origin[0], g.origin[1], 1.0 / g.resolution, off, out)
 
-    def score(self, particles, scan: LaserScan, endpoints_base: np.ndarray | None = None, out=None,
-              parallel=None) -> np.ndarray:
-        """``(N,)`` relative scores in ``(0, 1]`` (see the class docstring)."""
-        L = self.log_likelihood(particles, scan, endpoints_base)
-        s = np.exp((L - L.max()) / self.config.temperature)
+    def score(
+        self, particles, scan: LaserScan, endpoints_base: np.ndarray | None = None, out=None, parallel=None
+    ) -> np.ndarray:
+        """``(N,)`` scores: relative in ``(0, 1]``, or ``1 + M exp(L / T)`` with ``floor``."""
+        e = self.endpoints(scan) if endpoints_base is None else np.asarray(endpoints_base, dtype=np.float64)
+        L = self.log_likelihood(particles, scan, e)
+        if self.config.floor:
+            s = 1.0 + e.shape[0] * np.exp(L / self.config.temperature)
+        else:
+            s = np.exp((L - L.max()) / self.config.temperature)
         if out is not None:
             out[:] = s
             return out
@@ -238,7 +260,7 @@ class ScanFit:
     def best_nearby(
         self, pose, scan: LaserScan, radius: float = 0.3, angle: float = 0.06, steps: int = 7
     ) -> float:
-        """Largest fit over a ``steps``**3 lattice of poses within ``radius`` [m] / ``angle`` [rad] of ``pose``.
+        """Largest fit over a lattice of ``steps**3`` poses within ``radius`` [m], ``angle`` [rad].
 
         This is the fit the map allows near the estimate: when it stays below
         a threshold, no estimator could reach it there (the scan sees what the
@@ -281,10 +303,22 @@ class LogLocalizeConfig:
     attainable_search
         For every scan whose fit falls below the threshold, also find the best
         fit within 0.3 m / 0.06 rad of the estimate (:meth:`ScanFit.best_nearby`),
-        and report a second convergence time that asks only for that
-        attainable fit where the map does not allow the threshold.
+        and report a second convergence time that asks, on such scans, only
+        for ``min(attainable, threshold) - attainable_tol`` (the lattice
+        maximum of a binary score is biased upwards, hence the tolerance).
     mcl
         Filter parameters; None derives them with :func:`default_mcl_config`.
+    beam_model
+        ``"product"`` (:class:`ProductFieldModel`, the default) or ``"amcl"``
+        (the filter's own AMCL likelihood field, ``1 + sum pz**3``).
+    temperature
+        Of the product model; None: :data:`TRACKING_TEMPERATURE` when tracking
+        from a reference pose, :data:`GLOBAL_TEMPERATURE` otherwise (raw
+        odometry and global search meet unmodelled people and doors, and a
+        sharper posterior then locks onto a slightly wrong pose).
+    floor
+        Of the product model (:class:`ProductFieldConfig`); None: on for
+        global initialisation (with augmented-MCL recovery), off otherwise.
     max_scans
         Use only the first scans (an excerpt).
     """
@@ -299,9 +333,11 @@ class LogLocalizeConfig:
     fit_threshold: float = 0.8
     fit_window: int = 5
     attainable_search: bool = True
+    attainable_tol: float = 0.05
     mcl: MCLConfig | None = None
     beam_model: str = "product"
-    temperature: float = 10.0
+    temperature: float | None = None
+    floor: bool | None = None
     max_scans: int | None = None
 
     def __post_init__(self) -> None:
@@ -327,10 +363,13 @@ class LogLocalizeConfig:
             raise ConfigError("mcl must be an MCLConfig")
         if self.beam_model not in BEAM_MODELS:
             raise ConfigError(f"beam_model must be one of {', '.join(BEAM_MODELS)}, got {self.beam_model!r}")
-        if not (self.temperature > 0.0 and math.isfinite(self.temperature)):
+        if self.temperature is not None and not (self.temperature > 0.0 and math.isfinite(self.temperature)):
             raise ConfigError(f"temperature must be a positive number, got {self.temperature!r}")
-        if self.beam_model == "product" and self.mcl is not None and self.mcl.recovery:
-            raise ConfigError("the product beam model gives relative scores: turn MCL recovery off")
+        floor = self.global_init if self.floor is None else self.floor
+        if self.beam_model == "product" and not floor and self.mcl is not None and self.mcl.recovery:
+            raise ConfigError(
+                "the product beam model without floor gives relative scores: turn MCL recovery off"
+            )
 
 
 def default_mcl_config(
@@ -348,13 +387,13 @@ def default_mcl_config(
     small cross terms (``alpha2 = alpha4 = 0.0005``) for the reference
     poses' own errors. ``odom_noise=None`` means a raw log's own odometry,
     whose noise is unknown: ``alphas = (0.1, 0.01, 0.1, 0.01)`` (about 30 %
-    of each motion component, 0.1 rad of heading per metre). Every scan is weighed (``update_min_d = update_min_a
-    = 0``: the corrected logs keep one scan per 0.1 - 1 m of travel). With
-    the ``product`` beam model the sensor model is sharp (``sigma_hit`` the
-    larger of 5 cm and the map ``resolution``, ``z_hit`` 0.95) and recovery
-    is off (its scores are relative); with
-    ``amcl`` the AMCL defaults hold, and recovery is on for global
-    initialisation only.
+    of each motion component, 0.1 rad of heading per metre). Every scan is
+    weighed (``update_min_d = update_min_a = 0``: the corrected logs keep one
+    scan per 0.1 - 1 m of travel). With the ``product`` beam model the
+    sensor model is sharp (``sigma_hit`` the larger of 5 cm and the map
+    ``resolution``, ``z_hit`` 0.95); with ``amcl`` the AMCL defaults hold.
+    Augmented-MCL recovery is on for global initialisation only (where the
+    product model runs with its ``floor``, whose scores recovery can read).
     """
     if beam_model not in BEAM_MODELS:
         raise ConfigError(f"beam_model must be one of {', '.join(BEAM_MODELS)}, got {beam_model!r}")
@@ -373,7 +412,7 @@ def default_mcl_config(
     )
     if beam_model == "product":
         kw.update(sigma_hit=max(0.05, float(resolution)), z_hit=0.95, z_rand=0.05)
-    if beam_model == "product" or not global_init:
+    if not global_init:
         kw.update(recovery_alpha_slow=0.0, recovery_alpha_fast=0.0)
     kw.update(overrides)
     return MCLConfig(**kw)
@@ -539,16 +578,28 @@ def localize_log(
         noise = (0.0, 0.0)
         if not config.global_init and config.init_pose is None:
             raise ConfigError(
-                "this log has no reference pose to start from: use global initialisation or give an initial pose"
+                "this log has no reference pose to start from: "
+                "use global initialisation or give an initial pose"
             )
     mcl_cfg = config.mcl or default_mcl_config(
-        config.particles, noise if ref is not None else None, config.global_init, config.beam_model,
+        config.particles,
+        noise if ref is not None else None,
+        config.global_init,
+        config.beam_model,
         grid.resolution,
     )
     mcl = MonteCarloLocalizer(grid, mcl_cfg, rng_filter)
+    temperature = config.temperature
+    if temperature is None:
+        tracking = ref is not None and not config.global_init
+        temperature = TRACKING_TEMPERATURE if tracking else GLOBAL_TEMPERATURE
+    floor = config.global_init if config.floor is None else config.floor
     if config.beam_model == "product":
+        if mcl_cfg.recovery and not floor:
+            raise ConfigError("the product beam model without floor gives relative scores: turn recovery off")
         # The filter reads its sensor model through this attribute only.
-        mcl.sensor_model = ProductFieldModel(mcl.field, ProductFieldConfig.from_mcl(mcl_cfg, config.temperature))
+        model_cfg = ProductFieldConfig.from_mcl(mcl_cfg, temperature, floor)
+        mcl.sensor_model = ProductFieldModel(mcl.field, model_cfg)
     fitter = ScanFit(grid, config.fit_radius_cells, mcl.field)
 
     if config.global_init:
@@ -593,7 +644,8 @@ def localize_log(
             att[i] = max(fit[i], fitter.best_nearby(est[i], log.scans[i]))
         res.attainable = att
         # Where the map allows less than the threshold, ask for what it allows.
-        adjusted = np.where(np.isfinite(att), fit + thr - np.minimum(att, thr), fit)
+        need = np.minimum(att, thr) - config.attainable_tol
+        adjusted = np.where(np.isfinite(att) & (fit >= need), thr, fit)
         k_att = convergence_index(adjusted, thr, config.fit_window)
     summary: dict = {
         "log": getattr(log.report, "path", ""),
@@ -602,7 +654,8 @@ def localize_log(
         "particles": int(mcl_cfg.particles),
         "global": bool(config.global_init),
         "beam_model": config.beam_model,
-        "temperature": float(config.temperature) if config.beam_model == "product" else None,
+        "temperature": float(temperature) if config.beam_model == "product" else None,
+        "floor": bool(floor) if config.beam_model == "product" else None,
         "odom_noise": list(noise),
         "seed": int(seed),
         "time_per_update_ms": float(ms[updated].mean()) if updated.any() else None,

@@ -16,7 +16,7 @@ from toponav.control.dwa import DWAConfig, DynamicWindow
 from toponav.control.follower import PurePursuit, PurePursuitConfig
 from toponav.core.errors import ConfigError, NoRoute
 from toponav.core.se2 import distance, inverse, transform_points
-from toponav.core.types import Command, NavStatus, Observation, RobotSpec
+from toponav.core.types import Command, NavState, NavStatus, Observation, RobotSpec
 from toponav.localization.mcl import MCLConfig, MonteCarloLocalizer
 from toponav.navigation.base import Goal, Navigator, Prior, StartHint, register_navigator
 from toponav.planning.grid_search import GridPlanner, GridPlannerConfig
@@ -30,6 +30,10 @@ class MetricConfig:
     ----------
     particles, max_beams, sigma_hit, z_hit, z_rand, max_dist, alphas
         Localizer settings, as in :class:`~toponav.localization.mcl.MCLConfig`.
+        The motion noise ``alphas`` are below Nav2's 0.2 defaults: with
+        AMCL's weak ``1 + sum(pz^3)`` likelihood, 0.2 lets the cloud spread
+        faster than the scans can pull it back in repetitive layouts (open-plan
+        cubicle rows), and the filter splits.
     goal_tolerance
         Distance [m] at which the navigator declares the goal reached.
     lookahead
@@ -44,6 +48,9 @@ class MetricConfig:
         Cruise speed [m/s]; None takes the robot's limit.
     max_planning_failures
         Consecutive planning failures after which the task fails with ``no_route``.
+    recovery_alpha_slow, recovery_alpha_fast
+        Augmented-MCL recovery (random particle injection); 0, 0 disables it, as
+        in Nav2's defaults.
     """
 
     particles: int = 2000
@@ -52,7 +59,7 @@ class MetricConfig:
     z_hit: float = 0.5
     z_rand: float = 0.5
     max_dist: float = 2.0
-    alphas: tuple[float, float, float, float] = (0.2, 0.2, 0.2, 0.2)
+    alphas: tuple[float, float, float, float] = (0.05, 0.02, 0.05, 0.02)
     goal_tolerance: float = 0.15
     lookahead: float = 0.6
     replan_period_s: float = 5.0
@@ -60,6 +67,8 @@ class MetricConfig:
     inflation_margin: float = 0.4
     max_speed: float | None = None
     max_planning_failures: int = 30
+    recovery_alpha_slow: float = 0.0
+    recovery_alpha_fast: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("goal_tolerance", "lookahead", "replan_period_s", "replan_deviation"):
@@ -77,6 +86,8 @@ class MetricConfig:
             z_rand=self.z_rand,
             max_dist=self.max_dist,
             alphas=tuple(self.alphas),
+            recovery_alpha_slow=self.recovery_alpha_slow,
+            recovery_alpha_fast=self.recovery_alpha_fast,
         )
 
 
@@ -118,6 +129,7 @@ class MetricNavigator(Navigator):
         self._plan_failures = 0
         self._replans = 0
         self._est = None
+        self._localized = False
 
     # -- lifecycle -----------------------------------------------------------------
     def reset(self, prior: Prior, start: StartHint, goal: Goal) -> None:
@@ -135,6 +147,7 @@ class MetricNavigator(Navigator):
         )
         self._last_cmd = Command()
         self._est = None
+        self._localized = start.pose is not None
         self.set_goal(goal)
 
     def set_goal(self, goal: Goal) -> None:
@@ -156,8 +169,10 @@ class MetricNavigator(Navigator):
         self._est = est
         obstacles = obs.scan.points_base() if obs.scan is not None else np.zeros((0, 2))
 
-        if not self._mcl.converged():
-            # Not yet localized: wander forward, avoiding obstacles, until the filter converges.
+        if self._mcl.converged():
+            self._localized = True
+        elif not self._localized:
+            # Never localized (global start): wander, avoiding obstacles, until the filter converges.
             self._status = NavStatus.lost("particle filter not converged")
             target = np.array([2.0, 0.0])
             cmd = self._dwa.compute(
@@ -166,7 +181,7 @@ class MetricNavigator(Navigator):
             )
             self._last_cmd = cmd
             return cmd
-        if self._status.state.name == "LOST":
+        if self._status.state is NavState.LOST:
             self._status = NavStatus.running()
             self._path = None
 

@@ -1,0 +1,219 @@
+"""``toponav log ...``: build maps from robot logs and run MCL over them.
+
+::
+
+    toponav log map LOG -o MAP.yaml [--resolution 0.05]
+    toponav log localize LOG --map MAP.yaml [--odom-noise TRANS,ROT] [--global]
+                             [--particles N] --json OUT [--plot OUT.png]
+
+LOG is a CARMEN log (``.log``, ``.clf``, plain or gzip) or a CMU Wean Hall
+log; ``--map`` takes a ROS map YAML or the Wean ``wean.dat(.gz)``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from toponav.core.errors import ConfigError, MapFormatError
+
+log_app = typer.Typer(help="Robot logs: build maps from them, localize along them.", no_args_is_help=True)
+console = Console()
+
+
+def _progress() -> Progress:
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("scans"),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    )
+
+
+def _floats(text: str, n: int, option: str) -> tuple[float, ...]:
+    parts = [p for p in text.replace(" ", "").split(",") if p]
+    try:
+        vals = tuple(float(p) for p in parts)
+    except ValueError as err:
+        raise ConfigError(f"{option}: expected {n} comma-separated numbers, got {text!r}") from err
+    if len(vals) != n or not all(math.isfinite(v) for v in vals):
+        raise ConfigError(f"{option}: expected {n} comma-separated finite numbers, got {text!r}")
+    return vals
+
+
+def _json_safe(v):
+    """``v`` with every non-finite float as None (JSON has no NaN)."""
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {k: _json_safe(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_json_safe(x) for x in v]
+    return v
+
+
+def _read(log_path: Path, poses: str, max_scans: Optional[int]):
+    from toponav.io.logs import read_log
+
+    if not log_path.exists():
+        raise MapFormatError(f"{log_path}: no such log file")
+    log = read_log(log_path, poses=poses, max_scans=max_scans)
+    console.print(log.report.summary(), highlight=False)
+    return log
+
+
+def load_map(path: Path):
+    """A ROS map YAML, or the CMU ``wean.dat`` / ``wean.dat.gz``."""
+    from toponav.io.cmu import read_wean_map
+    from toponav.io.ros_map import load_ros_map
+
+    name = path.name.lower()
+    if name.endswith(".dat") or name.endswith(".dat.gz"):
+        return read_wean_map(path)
+    return load_ros_map(path)
+
+
+@log_app.command("map")
+def map_cmd(
+    log_path: Annotated[Path, typer.Argument(metavar="LOG", help="CARMEN or CMU log, plain or gzip.")],
+    out: Annotated[Path, typer.Option("-o", "--out", help="ROS map YAML to write (the PGM goes beside it).")],
+    resolution: Annotated[float, typer.Option(help="Cell size [m].")] = 0.05,
+    poses: Annotated[
+        str, typer.Option(help="Reader: auto | corrected | raw (is the log's pose a corrected pose?).")
+    ] = "auto",
+    max_range: Annotated[float, typer.Option(help="Returns beyond this [m] add no hit.")] = 40.0,
+    free_cap: Annotated[float, typer.Option(help="No-return beams clear free space up to this [m].")] = 10.0,
+    max_scans: Annotated[Optional[int], typer.Option(help="Use only the first N scans.")] = None,
+    png: Annotated[Optional[Path], typer.Option(help="Also draw the map with its poses here.")] = None,
+) -> None:
+    """Build an occupancy grid from a log with its own poses and write it as a ROS map."""
+    from toponav.io.ros_map import save_ros_map
+    from toponav.maps.log_mapping import LogMappingConfig, map_from_log
+
+    cfg = LogMappingConfig(resolution=resolution, max_range=max_range, free_cap=free_cap)
+    log = _read(log_path, poses, max_scans)
+    if not log.has_reference:
+        console.print(
+            "[yellow]warning:[/yellow] the log has no corrected poses; mapping with raw odometry "
+            "(the map is only as good as the odometry)"
+        )
+    t0 = time.perf_counter()
+    with _progress() as progress:
+        bar = progress.add_task(f"mapping {log.name}", total=len(log))
+        grid = map_from_log(log, cfg, progress=lambda done, total: progress.update(bar, completed=done))
+    save_ros_map(grid, out)
+    rows, cols = grid.shape
+    console.print(
+        f"map: [green]{out}[/green]  {cols} x {rows} cells at {grid.resolution:g} m, "
+        f"{int(grid.occupied.sum())} occupied, {int(grid.free.sum())} free, from {len(log)} scans "
+        f"({grid.meta['poses']} poses, {time.perf_counter() - t0:.1f} s)",
+        highlight=False,
+    )
+    if png is not None:
+        from toponav.viz.logs import plot_log_map
+
+        P = log.reference if grid.meta["poses"] == "reference" else log.odom
+        plot_log_map(grid, P, png, title=f"{log.name}: map from {grid.meta['poses']} poses")
+        console.print(f"picture: {png}")
+
+
+def _summary_table(s: dict, name: str) -> Table:
+    table = Table(title=f"{name} · {'global' if s['global'] else 'tracking'} · {s['particles']} particles")
+    table.add_column("figure")
+    table.add_column("value", justify="right")
+
+    def row(label: str, v, fmt: str = "{:.3f}") -> None:
+        text = "-" if v is None else (fmt.format(v) if isinstance(v, float) else str(v))
+        table.add_row(escape(label), text)
+
+    row("scans", s["scans"])
+    if s.get("median_error_m") is not None:
+        row("median error [cm]", 100.0 * s["median_error_m"], "{:.1f}")
+        row("p95 error [cm]", 100.0 * s["p95_error_m"], "{:.1f}")
+        row("max error [cm]", 100.0 * s["max_error_m"], "{:.1f}")
+        row("median heading error [deg]", math.degrees(s["median_error_rad"]), "{:.2f}")
+    row("diverged", s["diverged"])
+    row("fit median", s["fit_median"])
+    if s["global"] or s.get("median_error_m") is None:
+        row("converged (strict)", s["converged"])
+        row("convergence time [s]", s["convergence_time_s"], "{:.1f}")
+        if "converged_attainable" in s:
+            row("converged (attainable)", s["converged_attainable"])
+            row("convergence time, attainable [s]", s["convergence_time_attainable_s"], "{:.1f}")
+    row("time per update [ms]", s["time_per_update_ms"], "{:.2f}")
+    return table
+
+
+@log_app.command("localize")
+def localize_cmd(
+    log_path: Annotated[Path, typer.Argument(metavar="LOG", help="CARMEN or CMU log, plain or gzip.")],
+    map_path: Annotated[Path, typer.Option("--map", help="ROS map YAML, or the Wean wean.dat(.gz).")],
+    json_out: Annotated[Path, typer.Option("--json", help="Write the summary and per-scan records here.")],
+    odom_noise: Annotated[
+        str, typer.Option(help="TRANS,ROT relative odometry noise added on corrected logs.")
+    ] = "0.1,0.1",
+    global_init: Annotated[bool, typer.Option("--global", help="Start from a uniform cloud over free space.")] = False,
+    particles: Annotated[
+        Optional[int], typer.Option(help="Particles (default 1000 tracking, 20000 global).")
+    ] = None,
+    plot: Annotated[Optional[Path], typer.Option(help="Write a PNG of the run here.")] = None,
+    seed: Annotated[int, typer.Option(help="Seeds the added odometry noise and the filter.")] = 0,
+    poses: Annotated[str, typer.Option(help="Reader: auto | corrected | raw.")] = "auto",
+    init_pose: Annotated[
+        Optional[str], typer.Option(help="X,Y,THETA start for a raw log without --global.")
+    ] = None,
+    beam_model: Annotated[str, typer.Option(help="product | amcl.")] = "product",
+    temperature: Annotated[
+        Optional[float], typer.Option(help="Product model temperature (default 10 tracking, 30 otherwise).")
+    ] = None,
+    max_scans: Annotated[Optional[int], typer.Option(help="Use only the first N scans.")] = None,
+) -> None:
+    """Run MCL over a log on a map; exit 1 when the run diverged (or, on a raw log, never converged)."""
+    from toponav.core.fileio import atomic_write_text
+    from toponav.localization.log_localize import LogLocalizeConfig, localize_log
+
+    noise = _floats(odom_noise, 2, "--odom-noise")
+    start = None if init_pose is None else _floats(init_pose, 3, "--init-pose")
+    n = particles if particles is not None else (20000 if global_init else 1000)
+    if not map_path.exists():
+        raise MapFormatError(f"{map_path}: no such map file")
+    grid = load_map(map_path)
+    log = _read(log_path, poses, max_scans)
+    cfg = LogLocalizeConfig(
+        particles=n,
+        odom_noise=noise,
+        global_init=global_init,
+        init_pose=start,
+        beam_model=beam_model,
+        temperature=temperature,
+    )
+    with _progress() as progress:
+        bar = progress.add_task(f"localizing {log.name}", total=len(log))
+        result = localize_log(
+            log, grid, cfg, seed=seed, progress=lambda done, total: progress.update(bar, completed=done)
+        )
+    s = result.summary
+    s["map"] = str(map_path)
+    doc = _json_safe({"summary": s, "log_report": log.report.to_dict(), "scans": result.records()})
+    atomic_write_text(json_out, json.dumps(doc, indent=1, allow_nan=False) + "\n")
+    console.print(_summary_table(s, log.name))
+    console.print(f"results: {json_out}")
+    if plot is not None:
+        from toponav.viz.logs import plot_localization
+
+        mode = "global" if global_init else f"tracking, odometry noise {noise[0]:g}/{noise[1]:g}"
+        plot_localization(result, grid, plot, title=f"{log.name} on {map_path.name} ({mode}, {n} particles)")
+        console.print(f"plot: {plot}")
+    raise typer.Exit(1 if s["diverged"] else 0)

@@ -1,0 +1,125 @@
+"""Figures for robot logs: maps built from a log, localization runs over a log."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from toponav.localization.log_localize import LogLocalization  # noqa: E402
+from toponav.maps.grid import OccupancyGrid  # noqa: E402
+from toponav.viz.maps import plot_grid, save_figure  # noqa: E402
+
+
+def _crop(ax, grid: OccupancyGrid, xy: np.ndarray, margin: float) -> None:
+    xmin, xmax, ymin, ymax = grid.geometry.bounds()
+    ok = np.all(np.isfinite(xy), axis=1)
+    if not ok.any():
+        return
+    lo = xy[ok].min(axis=0) - margin
+    hi = xy[ok].max(axis=0) + margin
+    ax.set_xlim(max(xmin, lo[0]), min(xmax, hi[0]))
+    ax.set_ylim(max(ymin, lo[1]), min(ymax, hi[1]))
+
+
+def _time_axis(t: np.ndarray) -> tuple[np.ndarray, str]:
+    """Log time from the first scan when it increases throughout, else the scan index."""
+    t = np.asarray(t, dtype=np.float64)
+    if t.size > 1 and np.all(np.diff(t) > 0.0):
+        return t - t[0], "log time [s]"
+    return np.arange(t.size, dtype=np.float64), "scan"
+
+
+def plot_log_map(
+    grid: OccupancyGrid, poses: np.ndarray, path: str | Path, title: str = "", margin: float = 3.0
+) -> None:
+    """A map built from a log, with the poses ``(S, 3)`` it was built from."""
+    P = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+    fig, ax = plt.subplots(figsize=(9, 8))
+    plot_grid(ax, grid)
+    ax.plot(P[:, 0], P[:, 1], "-", color="tab:blue", lw=0.7, label="poses")
+    if P.shape[0]:
+        ax.plot(P[0, 0], P[0, 1], "o", color="tab:green", ms=5, label="start")
+    _crop(ax, grid, P[:, :2], margin + 10.0)
+    ax.legend(loc="upper right", fontsize=8)
+    if title:
+        ax.set_title(title)
+    save_figure(fig, path)
+
+
+def plot_localization(
+    result: LogLocalization, grid: OccupancyGrid, path: str | Path, title: str = "", margin: float = 3.0
+) -> None:
+    """Trajectories over the map, and the error (corrected logs) and scan-to-map fit over time.
+
+    Parameters
+    ----------
+    result
+        A :func:`~toponav.localization.log_localize.localize_log` result.
+    grid
+        The map it ran on.
+    path
+        PNG to write.
+    """
+    s = result.summary
+    x, xlabel = _time_axis(result.t)
+    has_ref = result.reference is not None
+    fig = plt.figure(figsize=(15, 6.5))
+    gs = fig.add_gridspec(2 if has_ref else 1, 2, width_ratios=(1.1, 1.0))
+    ax_map = fig.add_subplot(gs[:, 0])
+    plot_grid(ax_map, grid)
+    est = result.estimate
+    k = s.get("convergence_scan")
+    if has_ref:
+        ref = result.reference
+        ax_map.plot(ref[:, 0], ref[:, 1], "-", color="tab:green", lw=1.2, label="reference (corrected)")
+        ax_map.plot(est[:, 0], est[:, 1], "-", color="tab:red", lw=0.7, label="MCL estimate")
+        _crop(ax_map, grid, ref[:, :2], margin)
+    else:
+        k0 = 0 if k is None else int(k)
+        if k0 > 0:
+            ax_map.plot(est[: k0 + 1, 0], est[: k0 + 1, 1], ".", color="tab:orange", ms=2,
+                        label="estimate before convergence")  # fmt: skip
+        ax_map.plot(est[k0:, 0], est[k0:, 1], "-", color="tab:red", lw=0.8,
+                    label="estimate" if k is not None else "estimate (not converged)")  # fmt: skip
+        _crop(ax_map, grid, est[k0:, :2], margin + 5.0)
+    ax_map.legend(loc="upper right", fontsize=8)
+
+    row = 0
+    if has_ref:
+        ax_err = fig.add_subplot(gs[0, 1])
+        ax_err.plot(x, 100.0 * result.error_m, "-", color="tab:red", lw=0.7, label="position error")
+        ax_err.axhline(5.0, color="0.4", ls="--", lw=0.8, label="5 cm")
+        ax_err.axhline(15.0, color="0.4", ls=":", lw=0.8, label="15 cm")
+        ax_err.set_ylabel("error [cm]")
+        ax_err.set_ylim(0.0, max(20.0, float(np.nanpercentile(100.0 * result.error_m, 99.5)) * 1.1))
+        med, p95 = s.get("median_error_m"), s.get("p95_error_m")
+        if med is not None:
+            ax_err.set_title(f"median {100 * med:.1f} cm, p95 {100 * p95:.1f} cm", fontsize=9)
+        ax_err.legend(loc="upper right", fontsize=7)
+        row = 1
+    ax_fit = fig.add_subplot(gs[row, 1])
+    ax_fit.plot(x, result.fit, "-", color="tab:blue", lw=0.7, label="fit at the estimate")
+    if result.attainable is not None and np.isfinite(result.attainable).any():
+        m = np.isfinite(result.attainable)
+        ax_fit.plot(x[m], result.attainable[m], ".", color="tab:purple", ms=2,
+                    label="best fit within 0.3 m / 0.06 rad")  # fmt: skip
+    thr = s.get("fit_threshold", 0.8)
+    ax_fit.axhline(thr, color="0.4", ls="--", lw=0.8, label=f"threshold {thr:g}")
+    if s.get("global") or not has_ref:
+        if k is not None:
+            ax_fit.axvline(x[int(k)], color="tab:green", lw=1.0, label="converged (strict)")
+        ka = s.get("convergence_scan_attainable")
+        if ka is not None and ka != k:
+            ax_fit.axvline(x[int(ka)], color="tab:olive", lw=1.0, ls="--", label="converged (attainable)")
+    ax_fit.set_ylim(0.0, 1.02)
+    ax_fit.set_xlabel(xlabel)
+    ax_fit.set_ylabel("scan-to-map fit")
+    ax_fit.legend(loc="lower right", fontsize=7)
+    if title:
+        fig.suptitle(title)
+    save_figure(fig, path)

@@ -1,0 +1,300 @@
+"""MCL over logs: synthetic odometry noise, scan-to-map fit, the product beam model, tracking and global runs."""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from toponav.core.errors import ConfigError
+from toponav.core.se2 import compose, relative, wrap_angle
+from toponav.core.types import LaserScan
+from toponav.io.logs import ParseReport, RobotLog
+from toponav.localization.log_localize import (
+    LogLocalizeConfig,
+    ProductFieldConfig,
+    ProductFieldModel,
+    ScanFit,
+    convergence_index,
+    default_mcl_config,
+    localize_log,
+    noisy_odometry,
+    running_median,
+)
+from toponav.maps.distance import LikelihoodField
+from toponav.maps.grid import GridGeometry, OccupancyGrid
+from toponav.maps.log_mapping import map_from_log
+from toponav.maps.raycast import Raycaster
+
+SHARED_DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
+needs_data = pytest.mark.skipif(not SHARED_DATA.is_dir(), reason="../shared/data is absent")
+RES = 0.05
+BEAMS = np.deg2rad(np.arange(-90.0, 90.5, 1.0))
+
+
+def world() -> OccupancyGrid:
+    """10 m x 6 m: outer walls, a half wall, a box and a pillar (no symmetry)."""
+    occ = np.zeros((120, 200), dtype=bool)
+    occ[:2, :] = occ[-2:, :] = True
+    occ[:, :2] = occ[:, -2:] = True
+    occ[60:62, :80] = True  # half wall at y = 3 m, x < 4 m
+    occ[20:34, 120:140] = True  # box
+    occ[85:91, 150:156] = True  # pillar
+    occ[100:118, 30:32] = True  # stub
+    return OccupancyGrid.from_masks(occ, RES)
+
+
+def path() -> np.ndarray:
+    """A loop through the world, a pose every 0.25 m or 0.2 rad."""
+    wps = np.array([[1.0, 1.5], [8.5, 1.5], [8.5, 4.8], [5.0, 4.8], [1.0, 4.5], [1.0, 3.6], [4.5, 3.6], [5.0, 2.3]])
+    poses = []
+    th = 0.0
+    for a, b in zip(wps[:-1], wps[1:]):
+        head = float(np.arctan2(*(b - a)[::-1]))
+        while abs(np.angle(np.exp(1j * (head - th)))) > 1e-9:
+            th += float(np.clip(np.angle(np.exp(1j * (head - th))), -0.2, 0.2))
+            poses.append([a[0], a[1], th])
+        n = int(np.ceil(np.hypot(*(b - a)) / 0.25))
+        for k in range(n + 1):
+            poses.append([*(a + (b - a) * k / n), head])
+    out = np.array(poses)
+    out[:, 2] = wrap_angle(out[:, 2])
+    return out
+
+
+def make_log(reference: bool, odom_frame=(0.0, 0.0, 0.0), noise_rng=None) -> RobotLog:
+    g = world()
+    caster = Raycaster(g)
+    P = path()
+    rng = noise_rng or np.random.default_rng(7)
+    scans = []
+    for p in P:
+        r = caster.cast_poses(p, BEAMS, 12.0)
+        hit = r < 12.0
+        r = np.where(hit, r + rng.normal(0.0, 0.01, r.shape), r)
+        scans.append(LaserScan(r, BEAMS.copy(), 0.01, 12.0))
+    odom = compose(np.asarray(odom_frame, dtype=float), P)
+    return RobotLog(
+        scans=tuple(scans),
+        t=np.arange(len(P)) * 0.5,
+        odom=odom,
+        reference=P.copy() if reference else None,
+        odom_t=np.zeros(0),
+        odom_stream=np.zeros((0, 3)),
+        params={},
+        report=ParseReport("synthetic.log", "carmen", counts=Counter(FLASER=len(P))),
+    )
+
+
+@pytest.fixture(scope="module")
+def corrected_log() -> RobotLog:
+    return make_log(reference=True)
+
+
+@pytest.fixture(scope="module")
+def log_map(corrected_log) -> OccupancyGrid:
+    """The map built from the log itself, as on real data."""
+    return map_from_log(corrected_log)
+
+
+# -- odometry noise --------------------------------------------------------------------
+
+
+def test_noisy_odometry_is_relative_and_seeded():
+    P = path()
+    exact = noisy_odometry(P, 0.0, 0.0, np.random.default_rng(0))
+    np.testing.assert_allclose(exact, P, atol=1e-9)
+    a = noisy_odometry(P, 0.1, 0.1, np.random.default_rng(3))
+    b = noisy_odometry(P, 0.1, 0.1, np.random.default_rng(3))
+    c = noisy_odometry(P, 0.1, 0.1, np.random.default_rng(4))
+    np.testing.assert_array_equal(a, b)
+    assert not np.allclose(a, c)
+    np.testing.assert_array_equal(a[0], P[0])
+    # statistics: 1 m straight steps and 0.5 rad turns
+    steps = np.zeros((4001, 3))
+    steps[1:2001, 0] = np.arange(1, 2001)
+    steps[2001:, 0] = 2000.0
+    steps[2001:, 2] = np.angle(np.exp(1j * 0.5 * np.arange(1, 2001)))
+    o = noisy_odometry(steps, 0.1, 0.05, np.random.default_rng(1))
+    d = relative(o[:-1], o[1:])
+    dist = np.hypot(d[:2000, 0], d[:2000, 1])
+    assert np.std(dist) == pytest.approx(0.1, rel=0.1) and np.mean(dist) == pytest.approx(1.0, abs=0.01)
+    np.testing.assert_allclose(d[:2000, 2], 0.0, atol=1e-12)  # straight steps: no heading noise
+    rot = d[2000:, 2]
+    assert np.std(rot / 0.5) == pytest.approx(0.05, rel=0.1)
+    np.testing.assert_allclose(np.hypot(d[2000:, 0], d[2000:, 1]), 0.0, atol=1e-9)
+    with pytest.raises(ConfigError):
+        noisy_odometry(P, -0.1, 0.0, np.random.default_rng(0))
+
+
+# -- scan-to-map fit and the beam model -------------------------------------------------
+
+
+def test_scan_fit(corrected_log):
+    g = world()
+    fit = ScanFit(g, 2.0)
+    i = 40
+    pose, scan = corrected_log.reference[i], corrected_log.scans[i]
+    assert fit(pose, scan) > 0.98
+    assert fit(pose + [0.5, 0.0, 0.0], scan) < 0.7
+    assert fit(pose + [0.0, 0.0, 0.2], scan) < fit(pose, scan)
+    off = pose + [0.15, 0.0, 0.03]
+    assert fit.best_nearby(off, scan) >= fit(off, scan)
+    assert fit.best_nearby(off, scan) > 0.95
+    nothing = LaserScan(np.full(5, 12.0), np.zeros(5), 0.01, 12.0)
+    assert np.isnan(fit(pose, nothing)) and np.isnan(fit.best_nearby(pose, nothing))
+    # a one-cell tolerance is stricter than two
+    assert ScanFit(g, 1.0)(off, scan) <= fit(off, scan)
+
+
+def test_product_model_prefers_the_true_pose(corrected_log):
+    g = world()
+    field = LikelihoodField(g, 2.0)
+    model = ProductFieldModel(field, ProductFieldConfig(max_beams=90))
+    i = 25
+    true = corrected_log.reference[i]
+    rng = np.random.default_rng(0)
+    cand = np.vstack([true, true + rng.normal(0.0, [0.1, 0.1, 0.05], (200, 3))])
+    s = model.score(cand, corrected_log.scans[i])
+    assert s.max() == pytest.approx(1.0) and np.all(s > 0.0)
+    ll = model.log_likelihood(cand, corrected_log.scans[i])
+    # the distance field is cell-quantised: near poses may tie, far ones never beat the truth
+    assert ll[0] >= np.percentile(ll[1:], 95)
+    far = np.hypot(*(cand[1:, :2] - true[:2]).T) > 0.15
+    assert far.sum() > 20 and np.all(ll[1:][far] < ll[0])
+    assert model.endpoints(corrected_log.scans[i]).shape[0] <= 90
+    with pytest.raises(ConfigError):
+        ProductFieldModel(LikelihoodField(g, 1.0), ProductFieldConfig(max_dist=2.0))
+    rotated = OccupancyGrid(g.data, GridGeometry(RES, (0.0, 0.0, 0.1), g.shape))
+    with pytest.raises(ConfigError):
+        ProductFieldModel(LikelihoodField(rotated, 2.0))
+
+
+def test_running_median_and_convergence_index():
+    x = np.array([0.1, 0.9, 0.9, 0.2, 0.9, 0.9, 0.9, np.nan, 0.9])
+    np.testing.assert_allclose(running_median(x, 1)[:7], x[:7])
+    m = running_median(x, 3)
+    assert m[3] == pytest.approx(0.9) and m[0] == pytest.approx(0.1)
+    assert convergence_index(x, 0.8, 1) == 4
+    assert convergence_index(x, 0.8, 3) == 2  # the lone 0.2 is smoothed away
+    assert convergence_index(np.array([0.9, 0.9, 0.5]), 0.8, 1) is None
+    assert convergence_index(np.array([np.nan, 0.9]), 0.8, 1) == 1
+    assert convergence_index(np.array([np.nan, np.nan]), 0.8, 1) is None
+
+
+# -- runs ------------------------------------------------------------------------------
+
+
+def test_tracking_a_corrected_log(corrected_log, log_map):
+    g = log_map
+    cfg = LogLocalizeConfig(particles=300, odom_noise=(0.1, 0.1))
+    res = localize_log(corrected_log, g, cfg, seed=0)
+    s = res.summary
+    assert s["scans"] == len(corrected_log) and s["updates"] == len(corrected_log)
+    assert s["median_error_m"] < 0.03 and s["p95_error_m"] < 0.08 and not s["diverged"]
+    assert s["median_error_rad"] < 0.02
+    assert s["beam_model"] == "product" and s["temperature"] == 10.0
+    assert s["fit_median"] > 0.95
+    # the odometry it ran on drifts away from the reference: the filter did the work
+    drift = np.hypot(*(res.odometry[:, :2] - corrected_log.reference[:, :2]).T)
+    assert drift.max() > 5 * s["p95_error_m"]
+    again = localize_log(corrected_log, g, cfg, seed=0)
+    np.testing.assert_array_equal(again.estimate, res.estimate)
+    other = localize_log(corrected_log, g, cfg, seed=1)
+    assert not np.array_equal(other.estimate, res.estimate)
+    doc = res.to_dict()
+    json.dumps(doc, allow_nan=False)
+    assert len(doc["scans"]) == len(corrected_log) and "error_m" in doc["scans"][0]
+
+
+def test_tracking_with_the_amcl_model_and_an_excerpt(corrected_log, log_map):
+    cfg = LogLocalizeConfig(particles=300, beam_model="amcl", max_scans=60)
+    res = localize_log(corrected_log, log_map, cfg, seed=0)
+    assert res.summary["scans"] == 60 and res.summary["temperature"] is None
+    assert not res.summary["diverged"] and res.summary["median_error_m"] < 0.15
+
+
+def test_global_localization_on_a_raw_log(log_map):
+    raw = make_log(reference=False, odom_frame=(50.0, -20.0, 1.0))
+    cfg = LogLocalizeConfig(particles=4000, global_init=True)
+    res = localize_log(raw, log_map, cfg, seed=2)
+    s = res.summary
+    assert s["median_error_m"] is None and s["global"] and s["temperature"] == 30.0
+    assert s["converged"] and not s["diverged"]
+    assert s["convergence_time_s"] is not None and s["convergence_time_s"] < 0.25 * raw.duration
+    k = s["convergence_scan"]
+    truth = path()
+    err = np.hypot(*(res.estimate[k:, :2] - truth[k:, :2]).T)
+    assert np.median(err) < 0.05
+    assert s["converged_attainable"] and s["convergence_scan_attainable"] <= k
+
+
+def test_configuration_errors(corrected_log):
+    raw = make_log(reference=False)
+    with pytest.raises(ConfigError, match="initial pose"):
+        localize_log(raw, world(), LogLocalizeConfig(particles=10))
+    res = localize_log(raw.head(5), world(), LogLocalizeConfig(particles=50, init_pose=tuple(path()[0])))
+    assert res.summary["scans"] == 5
+    with pytest.raises(ConfigError):
+        LogLocalizeConfig(odom_noise=(0.1,))
+    with pytest.raises(ConfigError):
+        LogLocalizeConfig(beam_model="beam")
+    with_recovery = default_mcl_config(10, global_init=True, beam_model="amcl")
+    with pytest.raises(ConfigError, match="recovery"):
+        LogLocalizeConfig(mcl=with_recovery)  # the relative product scores cannot feed recovery
+    LogLocalizeConfig(mcl=with_recovery, floor=True)
+    LogLocalizeConfig(mcl=with_recovery, beam_model="amcl")
+    with pytest.raises(ConfigError):
+        LogLocalizeConfig(temperature=0.0)
+    assert default_mcl_config(10, None, True).recovery and not default_mcl_config(10, None, False).recovery
+    assert default_mcl_config(10, (0.2, 0.1)).alphas == (0.01, 0.0005, pytest.approx(0.04), 0.0005)
+
+
+def test_product_model_floor_scores_are_absolute(corrected_log):
+    field = LikelihoodField(world(), 2.0)
+    plain = ProductFieldModel(field, ProductFieldConfig(max_beams=60, temperature=10.0))
+    floored = ProductFieldModel(field, ProductFieldConfig(max_beams=60, temperature=10.0, floor=True))
+    scan = corrected_log.scans[10]
+    cand = np.vstack([corrected_log.reference[10], corrected_log.reference[10] + [2.0, 1.0, 1.0]])
+    m = plain.endpoints(scan).shape[0]
+    f = floored.score(cand, scan)
+    assert 1.0 < f[0] <= 1.0 + m and f[1] == pytest.approx(1.0, abs=1e-6)
+    ll = plain.log_likelihood(cand, scan)
+    assert f[0] == pytest.approx(1.0 + m * np.exp(ll[0] / 10.0))
+    np.testing.assert_allclose(plain.score(cand, scan), np.exp((ll - ll.max()) / 10.0))
+
+
+# -- the real logs ----------------------------------------------------------------------
+
+
+@needs_data
+@pytest.mark.realdata
+def test_tracking_on_an_intel_excerpt():
+    from toponav.io.logs import read_log
+    from toponav.maps.log_mapping import map_from_log
+
+    log = read_log(SHARED_DATA / "radish-carmen-corrected" / "intel-corrected.log.gz", max_scans=150)
+    grid = map_from_log(log)
+    res = localize_log(log, grid, LogLocalizeConfig(particles=300, odom_noise=(0.1, 0.1)), seed=0)
+    s = res.summary
+    assert s["median_error_m"] < 0.05 and s["p95_error_m"] < 0.15 and not s["diverged"]
+
+
+@needs_data
+@pytest.mark.realdata
+def test_global_localization_on_a_wean_excerpt():
+    from toponav.io.cmu import read_wean_map
+    from toponav.io.logs import read_log
+
+    wean = SHARED_DATA / "cmu-wean-hall"
+    log = read_log(wean / "log" / "robotdata3.log.gz", max_scans=80)
+    grid = read_wean_map(wean / "map" / "wean.dat.gz")
+    res = localize_log(log, grid, LogLocalizeConfig(particles=8000, global_init=True), seed=0)
+    s = res.summary
+    assert s["converged"] and s["convergence_time_s"] < 10.0
+    assert s["fit_after_convergence_median"] > 0.9
+    # the robot starts in the long corridor (y about 40 m)
+    assert 35.0 < res.estimate[-1, 1] < 45.0
