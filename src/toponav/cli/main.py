@@ -168,31 +168,29 @@ def worlds_export(
     """Write a bundled world as ROS map files (world, plan), places.yaml and scenario.yaml."""
     from toponav.sim.worlds import export_world
 
-    written = export_world(name, dest)
-    for p in written:
+    scenario = export_world(name, dest)
+    for p in sorted(scenario.parent.iterdir()):
         console.print(str(p))
+    console.print(f"run it with: toponav run {scenario}")
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: run the app, turning toponav errors into one clear line."""
+    """Entry point: run the app, turning toponav errors into one clear line.
+
+    Returns the exit code: 0 success, 1 some tasks failed, 2 bad input.
+    """
     try:
-        rc = app(args=argv, standalone_mode=False)
+        app(args=argv, prog_name="toponav", standalone_mode=True)
     except ToponavError as err:
         err_console.print(f"[red]error:[/red] {err}", highlight=False, soft_wrap=True)
         return 2
-    except typer.Exit as ex:
-        return ex.exit_code
-    except (typer.Abort, KeyboardInterrupt):
+    except SystemExit as ex:
+        code = ex.code
+        return code if isinstance(code, int) else (0 if code is None else 2)
+    except KeyboardInterrupt:
         err_console.print("aborted")
         return 130
-    except Exception as err:  # click usage errors
-        import click
-
-        if isinstance(err, click.exceptions.ClickException):
-            err.show()
-            return err.exit_code
-        raise
-    return rc if isinstance(rc, int) else 0
+    return 0
 
 
 if __name__ == "__main__":

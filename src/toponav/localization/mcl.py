@@ -216,12 +216,37 @@ class MonteCarloLocalizer:
         p[:, 2] = wrap_angle(p[:, 2])
         self._reset(p)
 
-    def init_global(self) -> None:
-        """Uniform initialisation over the free cells, with uniform headings."""
-        self._reset(self._random_poses(self.config.particles))
+    def init_global(self, particles: int | None = None) -> None:
+        """Uniform initialisation over the free cells, with uniform headings.
+
+        ``particles`` overrides the configured count for this start (a global
+        start needs many more than tracking; :meth:`resize` brings the count
+        back down once the filter has converged).
+        """
+        n = self.config.particles if particles is None else int(particles)
+        if n < 1:
+            raise ConfigError(f"particles must be >= 1, got {particles!r}")
+        self._reset(self._random_poses(n))
+
+    @property
+    def n_particles(self) -> int:
+        """The current number of particles."""
+        return int(self._particles.shape[0])
+
+    def resize(self, particles: int) -> None:
+        """Resample the current posterior to ``particles`` equally weighted particles."""
+        n = int(particles)
+        if n < 1:
+            raise ConfigError(f"particles must be >= 1, got {particles!r}")
+        if n == self.n_particles:
+            return
+        idx = systematic_resample(self._weights, self.rng, n)
+        self._particles = self._particles[idx]
+        self._weights = np.full(n, 1.0 / n)
+        self._set_posterior()
 
     def _reset(self, particles: np.ndarray) -> None:
-        n = self.config.particles
+        n = particles.shape[0]
         self._particles = particles
         self._weights = np.full(n, 1.0 / n)
         self._initialized = True
@@ -315,7 +340,7 @@ class MonteCarloLocalizer:
             # Bias-corrected: until ~1/alpha fits have come in, a plain mean of them.
             self._w_slow = self._ema_slow / (1.0 - (1.0 - a_s) ** k) if a_s > 0.0 else fit
             self._w_fast = self._ema_fast / (1.0 - (1.0 - a_f) ** k)
-        if self.n_eff < self.config.resample_ess_ratio * self.config.particles:
+        if self.n_eff < self.config.resample_ess_ratio * self.n_particles:
             self._resample()
         return True
 
@@ -327,7 +352,7 @@ class MonteCarloLocalizer:
         return max(0.0, 1.0 - self._w_fast / self._w_slow)
 
     def _resample(self) -> None:
-        n = self.config.particles
+        n = self.n_particles
         idx = systematic_resample(self._weights, self.rng)
         new = self._particles[idx]
         p_rand = self.injection_probability

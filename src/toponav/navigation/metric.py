@@ -49,8 +49,20 @@ class MetricConfig:
     max_planning_failures
         Consecutive planning failures after which the task fails with ``no_route``.
     recovery_alpha_slow, recovery_alpha_fast
-        Augmented-MCL recovery (random particle injection); 0, 0 disables it, as
-        in Nav2's defaults.
+        Augmented-MCL recovery (random particle injection) when the start pose is
+        given; 0, 0 disables it, as in Nav2's defaults.
+    global_recovery
+        ``(alpha_slow, alpha_fast)`` used instead when the start is unknown
+        (global localization), so that a wrong early mode can still be left.
+    stuck_timeout_s
+        The task fails with ``stuck`` when the estimate has not come 0.25 m
+        closer to the goal for this long [s].
+    global_particles
+        Particles spread over the free space for a global start; once the
+        filter has converged the set is resampled down to ``particles``.
+    converged_updates
+        After a global start, the filter must report convergence on this many
+        consecutive measurement updates before the robot heads for the goal.
     """
 
     particles: int = 2000
@@ -69,6 +81,10 @@ class MetricConfig:
     max_planning_failures: int = 30
     recovery_alpha_slow: float = 0.0
     recovery_alpha_fast: float = 0.0
+    global_recovery: tuple[float, float] = (0.001, 0.1)
+    converged_updates: int = 5
+    global_particles: int = 30000
+    stuck_timeout_s: float = 20.0
 
     def __post_init__(self) -> None:
         for name in ("goal_tolerance", "lookahead", "replan_period_s", "replan_deviation"):
@@ -77,7 +93,8 @@ class MetricConfig:
         if self.max_speed is not None and not self.max_speed > 0:
             raise ConfigError(f"max_speed must be positive, got {self.max_speed!r}")
 
-    def mcl(self) -> MCLConfig:
+    def mcl(self, global_start: bool = False) -> MCLConfig:
+        slow, fast = self.global_recovery if global_start else (self.recovery_alpha_slow, self.recovery_alpha_fast)
         return MCLConfig(
             particles=self.particles,
             max_beams=self.max_beams,
@@ -86,8 +103,8 @@ class MetricConfig:
             z_rand=self.z_rand,
             max_dist=self.max_dist,
             alphas=tuple(self.alphas),
-            recovery_alpha_slow=self.recovery_alpha_slow,
-            recovery_alpha_fast=self.recovery_alpha_fast,
+            recovery_alpha_slow=slow,
+            recovery_alpha_fast=fast,
         )
 
 
@@ -135,9 +152,9 @@ class MetricNavigator(Navigator):
     def reset(self, prior: Prior, start: StartHint, goal: Goal) -> None:
         if prior.grid is None:
             raise ConfigError("method 'metric' needs a prior map grid (prior.map)")
-        self._mcl = MonteCarloLocalizer(prior.grid, self.config.mcl(), self.rng)
+        self._mcl = MonteCarloLocalizer(prior.grid, self.config.mcl(start.pose is None), self.rng)
         if start.pose is None:
-            self._mcl.init_global()
+            self._mcl.init_global(max(self.config.global_particles, self.config.particles))
         else:
             self._mcl.init_pose(np.asarray(start.pose, dtype=np.float64), np.asarray(start.std, dtype=np.float64))
         self._planner = GridPlanner(
@@ -148,6 +165,7 @@ class MetricNavigator(Navigator):
         self._last_cmd = Command()
         self._est = None
         self._localized = start.pose is not None
+        self._converged_run = 0
         self.set_goal(goal)
 
     def set_goal(self, goal: Goal) -> None:
@@ -156,6 +174,7 @@ class MetricNavigator(Navigator):
         self._last_plan_t = -np.inf
         self._plan_failures = 0
         self._replans = 0
+        self._best_goal_d, self._best_goal_t = np.inf, None
         self._follower.reset()
         self._status = NavStatus.running()
 
@@ -164,14 +183,17 @@ class MetricNavigator(Navigator):
         assert self._mcl is not None and self._goal is not None, "reset() first"
         if self._status.done:
             return self._stop()
-        self._mcl.update(obs.odom, obs.scan)
+        updated = self._mcl.update(obs.odom, obs.scan)
         est = self._mcl.estimate()
         self._est = est
         obstacles = obs.scan.points_base() if obs.scan is not None else np.zeros((0, 2))
 
-        if self._mcl.converged():
-            self._localized = True
-        elif not self._localized:
+        if not self._localized and updated:
+            self._converged_run = self._converged_run + 1 if self._mcl.converged() else 0
+            self._localized = self._converged_run >= self.config.converged_updates
+            if self._localized:
+                self._mcl.resize(self.config.particles)
+        if not self._localized:
             # Never localized (global start): wander, avoiding obstacles, until the filter converges.
             self._status = NavStatus.lost("particle filter not converged")
             target = np.array([2.0, 0.0])
@@ -185,8 +207,14 @@ class MetricNavigator(Navigator):
             self._status = NavStatus.running()
             self._path = None
 
-        if distance(est, self._goal.position) <= self.config.goal_tolerance:
+        d_goal = float(distance(est, self._goal.position))
+        if d_goal <= self.config.goal_tolerance:
             self._status = NavStatus.succeeded()
+            return self._stop()
+        if self._best_goal_t is None or d_goal < self._best_goal_d - 0.25:
+            self._best_goal_d, self._best_goal_t = d_goal, obs.t
+        elif obs.t - self._best_goal_t > self.config.stuck_timeout_s:
+            self._status = NavStatus.failed(f"stuck: no progress toward the goal for {self.config.stuck_timeout_s:.0f} s")
             return self._stop()
 
         if self._needs_plan(obs.t, est):

@@ -40,6 +40,30 @@ def plot_grid(ax, grid: OccupancyGrid, alpha: float = 1.0) -> None:
     ax.set_ylabel("y [m]")
 
 
+def known_bounds(grid: OccupancyGrid, margin: float = 1.0) -> tuple[float, float, float, float]:
+    """``(xmin, xmax, ymin, ymax)`` [m] of the known (free or occupied) cells, plus ``margin``."""
+    rc = np.argwhere(~grid.unknown)
+    if len(rc) == 0:
+        return grid.geometry.bounds()
+    lo, hi = rc.min(axis=0), rc.max(axis=0)
+    corners = grid.geometry.cell_to_world(np.array([[lo[0], lo[1]], [lo[0], hi[1]], [hi[0], lo[1]], [hi[0], hi[1]]]))
+    r = grid.resolution
+    return (float(corners[:, 0].min() - margin - r), float(corners[:, 0].max() + margin + r),
+            float(corners[:, 1].min() - margin - r), float(corners[:, 1].max() + margin + r))
+
+
+def crop_to(ax, bounds: tuple[float, float, float, float], points: np.ndarray | None = None) -> None:
+    """Limit ``ax`` to ``bounds`` grown to include ``points`` ``(N, 2)``."""
+    xmin, xmax, ymin, ymax = bounds
+    if points is not None and len(points):
+        p = points[np.all(np.isfinite(points), axis=1)]
+        if len(p):
+            xmin, xmax = min(xmin, p[:, 0].min() - 0.5), max(xmax, p[:, 0].max() + 0.5)
+            ymin, ymax = min(ymin, p[:, 1].min() - 0.5), max(ymax, p[:, 1].max() + 0.5)
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+
+
 def save_figure(fig, path: str | Path, dpi: int = 110) -> None:
     """Save a figure as PNG atomically and close it."""
     with atomic_path(path) as tmp:

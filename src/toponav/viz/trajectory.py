@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from toponav.maps.grid import OccupancyGrid  # noqa: E402
-from toponav.viz.maps import plot_grid, save_figure  # noqa: E402
+from toponav.viz.maps import crop_to, known_bounds, plot_grid, save_figure  # noqa: E402
 
 
 def _places(ax, places: dict[str, np.ndarray], goals: Sequence[str]) -> None:
@@ -52,9 +52,10 @@ def plot_trial(
         When the prior is the world map, draw everything on one panel.
     """
     panels = 1 if (same_frame or prior is None) else 2
-    h, w = world.shape
-    aspect = h / max(w, 1)
-    fig, axes = plt.subplots(1, panels, figsize=(8 * panels, 8 * aspect + 1.2), squeeze=False)
+    wb = known_bounds(world)
+    aspect = (wb[3] - wb[2]) / max(wb[1] - wb[0], 1e-9)
+    fig, axes = plt.subplots(1, panels, figsize=(7 * panels, min(7 * aspect, 14) + 1.0), squeeze=False,
+                             layout="constrained")
     ax_w = axes[0, 0]
     plot_grid(ax_w, world)
     ax_w.set_title("world (truth)" if panels == 2 else "world: truth (blue), estimate (orange)")
@@ -79,9 +80,11 @@ def plot_trial(
     if ok.any():
         e = np.where(ok[:, None], estimate, np.nan)
         ax_b.plot(e[:, 0], e[:, 1], "-", color="tab:orange", lw=1.0, label="estimate")
-    ax_w.legend(loc="upper right", fontsize=7)
+    crop_to(ax_w, wb, truth[:, :2] if len(truth) else None)
     if panels == 2:
-        ax_b.legend(loc="upper right", fontsize=7)
+        crop_to(ax_b, known_bounds(prior), estimate[:, :2] if len(estimate) else None)
+    for ax in {id(ax_w): ax_w, id(ax_b): ax_b}.values():
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=3, fontsize=7, frameon=False)
     if title:
         fig.suptitle(title)
     save_figure(fig, path)
