@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from toponav.core.types import LaserScan
+from toponav.io.ros_map import load_ros_map
 from toponav.localization.mcl import MCLConfig, MonteCarloLocalizer
 from toponav.maps.raycast import Raycaster
 from toponav.sim.worlds import world_path
-from toponav.io.ros_map import load_ros_map
 
 
 def _median_time(fn, repeats: int) -> float:
@@ -47,8 +47,13 @@ def bench_raycast(quick: bool) -> list[dict]:
     angles = rng.uniform(-np.pi, np.pi, n)
     rc = Raycaster(grid)
     t = _median_time(lambda: rc.cast(origins, angles, 10.0), 3 if quick else 5)
-    return [{"benchmark": f"raycast {n} random rays, {grid.shape[0]}x{grid.shape[1]} office, 10 m",
-             "unit": "Mrays/s", "value": n / t / 1e6}]
+    return [
+        {
+            "benchmark": f"raycast {n} random rays, {grid.shape[0]}x{grid.shape[1]} office, 10 m",
+            "unit": "Mrays/s",
+            "value": n / t / 1e6,
+        }
+    ]
 
 
 def bench_mcl(quick: bool) -> list[dict]:
@@ -57,8 +62,9 @@ def bench_mcl(quick: bool) -> list[dict]:
     for particles, beams in ((2000, 60), (100_000, 100)):
         if quick and particles > 2000:
             continue
-        cfg = MCLConfig(particles=particles, max_beams=beams, update_min_d=0.0, update_min_a=0.0,
-                        resample_ess_ratio=1.01)
+        cfg = MCLConfig(
+            particles=particles, max_beams=beams, update_min_d=0.0, update_min_a=0.0, resample_ess_ratio=1.01
+        )
         mcl = MonteCarloLocalizer(grid, cfg, np.random.default_rng(2))
         start = grid.free_cells_world()[len(grid.free_cells_world()) // 2]
         pose = np.array([start[0], start[1], 0.3])
@@ -68,24 +74,21 @@ def bench_mcl(quick: bool) -> list[dict]:
         scan = LaserScan(ranges, angles, 0.05, 10.0)
         odom = [np.zeros(3)]
 
-        def step():
+        def step(mcl=mcl, odom=odom, scan=scan):
             odom[0] = odom[0] + np.array([0.05, 0.0, 0.01])
             mcl.update(odom[0].copy(), scan)
 
         t = _median_time(step, 20 if quick else 50)
-        out.append({"benchmark": f"MCL update {particles} particles x {beams} beams",
-                    "unit": "ms", "value": t * 1e3})
+        out.append({"benchmark": f"MCL update {particles} particles x {beams} beams", "unit": "ms", "value": t * 1e3})
     return out
 
 
 def bench_demo() -> list[dict]:
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, "-m", "toponav", "demo", "--out", d],
-                              capture_output=True, text=True)
+        proc = subprocess.run([sys.executable, "-m", "toponav", "demo", "--out", d], capture_output=True, text=True)
         wall = time.perf_counter() - t0
-    return [{"benchmark": "toponav demo wall time", "unit": "s", "value": wall,
-             "ok": proc.returncode == 0}]
+    return [{"benchmark": "toponav demo wall time", "unit": "s", "value": wall, "ok": proc.returncode == 0}]
 
 
 def main() -> int:
@@ -97,8 +100,12 @@ def main() -> int:
     results = bench_raycast(args.quick) + bench_mcl(args.quick)
     if not args.skip_demo:
         results += bench_demo()
-    machine = {"python": platform.python_version(), "machine": platform.machine(),
-               "processor": platform.processor(), "cpus": os.cpu_count()}
+    machine = {
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "processor": platform.processor(),
+        "cpus": os.cpu_count(),
+    }
     for r in results:
         print(f"{r['benchmark']:<60} {r['value']:10.3f} {r['unit']}")
     if args.json:

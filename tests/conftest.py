@@ -18,8 +18,8 @@ def box_world(width_m: float = 12.0, height_m: float = 8.0, res: float = 0.05) -
     t = 4
     occ[:t, :] = occ[-t:, :] = True
     occ[:, :t] = occ[:, -t:] = True
-    occ[int(rows * 0.55):, int(cols * 0.45):int(cols * 0.45) + t] = True  # inner wall from the top
-    occ[int(rows * 0.2):int(rows * 0.2) + 12, int(cols * 0.75):int(cols * 0.75) + 12] = True  # pillar
+    occ[int(rows * 0.55) :, int(cols * 0.45) : int(cols * 0.45) + t] = True  # inner wall from the top
+    occ[int(rows * 0.2) : int(rows * 0.2) + 12, int(cols * 0.75) : int(cols * 0.75) + 12] = True  # pillar
     return OccupancyGrid.from_masks(occ, res, (0.0, 0.0, 0.0))
 
 

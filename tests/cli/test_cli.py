@@ -47,8 +47,20 @@ def test_run_bad_input(capsys, scenario_dir, good_yaml, args, needle):
 def test_run_writes_json_and_report(scenario_dir, good_yaml, tmp_path):
     _, write = scenario_dir
     s = write(good_yaml)
-    rc = main(["run", str(s), "--trials", "1", "--workers", "1", "--json", str(tmp_path / "r.json"),
-               "--report", str(tmp_path / "rep")])
+    rc = main(
+        [
+            "run",
+            str(s),
+            "--trials",
+            "1",
+            "--workers",
+            "1",
+            "--json",
+            str(tmp_path / "r.json"),
+            "--report",
+            str(tmp_path / "rep"),
+        ]
+    )
     doc = json.loads((tmp_path / "r.json").read_text())
     assert rc == (0 if doc["summary"]["succeeded"] == doc["summary"]["tasks"] else 1)
     assert doc["seeds"] == [0] and (tmp_path / "rep" / "report.md").is_file()

@@ -1,9 +1,8 @@
 import pytest
 
 from toponav.core import Registry, UnknownName, make_rng, spawn_rngs
-from toponav.core.errors import ToponavError
+from toponav.core.errors import ConfigError, ToponavError
 from toponav.core.types import LidarSpec, NavState, NavStatus, RobotSpec
-from toponav.core.errors import ConfigError
 
 
 def test_registry_register_get_and_unknown():

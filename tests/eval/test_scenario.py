@@ -27,8 +27,12 @@ def test_good_scenario_loads(scenario_dir, good_yaml):
         (lambda s: s.replace("{place: a,", "{place: q,"), r"start\.place: unknown place 'q'"),
         (lambda s: s.replace("world: {map: world.yaml}", "world: {map: nope.yaml}"), r"world\.map: "),
         (lambda s: s.replace("method: metric", "method: teleport"), r"method: unknown method 'teleport'"),
-        (lambda s: s.replace("b: {prior: [10.0, 6.5], world: [10.0, 6.5]}",
-                             "b: {prior: [10.0, 6.5], world: [0.05, 0.05]}"), r"places\.b\.world: .*not on a free"),
+        (
+            lambda s: s.replace(
+                "b: {prior: [10.0, 6.5], world: [10.0, 6.5]}", "b: {prior: [10.0, 6.5], world: [0.05, 0.05]}"
+            ),
+            r"places\.b\.world: .*not on a free",
+        ),
         (lambda s: s.replace("kind: grid", "kind: napkin"), r"prior\.kind"),
         (lambda s: s + "params: {warp_drive: 1}\n", r"unknown key\(s\) warp_drive"),
         (lambda s: s.replace("success_radius: 0.5", "success_radius: fast"), r"success_radius"),

@@ -9,7 +9,7 @@ from __future__ import annotations
 import sys
 import time
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 from rich.console import Console
@@ -68,7 +68,7 @@ def _summary_table(result) -> Table:
     return table
 
 
-def _run_with_progress(scenario, workers: Optional[int]):
+def _run_with_progress(scenario, workers: int | None):
     from toponav.eval.runner import run_scenario
 
     with Progress(
@@ -93,12 +93,12 @@ def _run_with_progress(scenario, workers: Optional[int]):
 @app.command()
 def run(
     scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
-    trials: Annotated[Optional[int], typer.Option(help="Number of trials (seeds SEED..SEED+N-1).")] = None,
-    method: Annotated[Optional[str], typer.Option(help="Navigation method, overriding the scenario's.")] = None,
-    json_out: Annotated[Optional[Path], typer.Option("--json", help="Write the results JSON here.")] = None,
-    report: Annotated[Optional[Path], typer.Option(help="Write report.md, PNGs and results.json here.")] = None,
-    workers: Annotated[Optional[int], typer.Option(help="Worker processes (default: all cores).")] = None,
-    seed: Annotated[Optional[int], typer.Option(help="First seed.")] = None,
+    trials: Annotated[int | None, typer.Option(help="Number of trials (seeds SEED..SEED+N-1).")] = None,
+    method: Annotated[str | None, typer.Option(help="Navigation method, overriding the scenario's.")] = None,
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write the results JSON here.")] = None,
+    report: Annotated[Path | None, typer.Option(help="Write report.md, PNGs and results.json here.")] = None,
+    workers: Annotated[int | None, typer.Option(help="Worker processes (default: all cores).")] = None,
+    seed: Annotated[int | None, typer.Option(help="First seed.")] = None,
 ) -> None:
     """Run a scenario: every trial and task, with a summary table; exit 1 unless all tasks succeed."""
     from toponav.eval.report import write_report, write_results_json
@@ -122,7 +122,7 @@ def run(
 @app.command()
 def demo(
     out: Annotated[Path, typer.Option(help="Where to write the report.")] = Path("toponav-demo"),
-    workers: Annotated[Optional[int], typer.Option(help="Worker processes (default: all cores).")] = None,
+    workers: Annotated[int | None, typer.Option(help="Worker processes (default: all cores).")] = None,
 ) -> None:
     """Run the bundled demo: the metric baseline across an office, end to end."""
     from toponav.eval.report import write_report

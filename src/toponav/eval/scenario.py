@@ -199,9 +199,7 @@ class Scenario:
             seeds = tuple(range(first, first + n))
         new_method = method or self.method
         if new_method not in NAVIGATORS:
-            raise ScenarioError(
-                f"unknown method {new_method!r}; known: {', '.join(NAVIGATORS.names())}"
-            )
+            raise ScenarioError(f"unknown method {new_method!r}; known: {', '.join(NAVIGATORS.names())}")
         new_params = self.params if params is None else params
         if method and method != self.method and params is None:
             new_params = {}
@@ -230,9 +228,7 @@ def _load_map(path: Path, field_name: str, scenario_path: Path) -> OccupancyGrid
 
 def _check_on_free(grid: OccupancyGrid, xy: np.ndarray, where: str, path: Path) -> None:
     if not bool(grid.is_free(np.asarray(xy, dtype=np.float64)[None, :2])[0]):
-        raise ScenarioError(
-            f"{path}: {where}: ({xy[0]:.2f}, {xy[1]:.2f}) is not on a free cell of the map"
-        )
+        raise ScenarioError(f"{path}: {where}: ({xy[0]:.2f}, {xy[1]:.2f}) is not on a free cell of the map")
 
 
 def load_scenario(path: str | Path, *, check_places: bool = True) -> Scenario:
@@ -273,9 +269,7 @@ def scenario_from_model(model: ScenarioModel, path: Path, *, check_places: bool 
     prior_path = None
     if model.prior.map is not None:
         prior_path = _resolve(base, model.prior.map)
-        prior_grid = world if prior_path.resolve() == world_path.resolve() else _load_map(
-            prior_path, "prior.map", path
-        )
+        prior_grid = world if prior_path.resolve() == world_path.resolve() else _load_map(prior_path, "prior.map", path)
     elif model.prior.kind in ("floorplan", "sketch", "grid"):
         raise ScenarioError(f"{path}: prior.map: required for prior kind {model.prior.kind!r}")
 
@@ -308,9 +302,7 @@ def scenario_from_model(model: ScenarioModel, path: Path, *, check_places: bool 
         _check_on_free(world, start_world, "start (world)", path)
 
     if model.method not in NAVIGATORS:
-        raise ScenarioError(
-            f"{path}: method: unknown method {model.method!r}; known: {', '.join(NAVIGATORS.names())}"
-        )
+        raise ScenarioError(f"{path}: method: unknown method {model.method!r}; known: {', '.join(NAVIGATORS.names())}")
 
     _check_params(model.method, model.params, path)
     try:
@@ -329,9 +321,7 @@ def scenario_from_model(model: ScenarioModel, path: Path, *, check_places: bool 
     )
     seeds = tuple(model.seeds) if model.seeds else tuple(range(model.trials))
     same_frame = prior_path is not None and prior_path.resolve() == world_path.resolve()
-    hint = StartHint(
-        pose=start_prior if st.known else None, std=tuple(st.std), place=st.place
-    )
+    hint = StartHint(pose=start_prior if st.known else None, std=tuple(st.std), place=st.place)
     return Scenario(
         name=model.name,
         path=path,

@@ -149,9 +149,7 @@ def build_config(config_cls: type, params: dict[str, Any] | None, where: str = "
     fields = {f.name: f for f in dataclasses.fields(config_cls)}
     unknown = sorted(set(params) - set(fields))
     if unknown:
-        raise ConfigError(
-            f"{where}: unknown key(s) {', '.join(unknown)}; accepted: {', '.join(sorted(fields))}"
-        )
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}; accepted: {', '.join(sorted(fields))}")
     try:
         return config_cls(**params)
     except ConfigError as err:
@@ -160,9 +158,7 @@ def build_config(config_cls: type, params: dict[str, Any] | None, where: str = "
         raise ConfigError(f"{where}: {err}") from None
 
 
-def make_navigator(
-    method: str, robot: RobotSpec, params: dict[str, Any] | None, rng: np.random.Generator
-) -> Navigator:
+def make_navigator(method: str, robot: RobotSpec, params: dict[str, Any] | None, rng: np.random.Generator) -> Navigator:
     """Build the navigator registered as ``method`` with ``params`` over its defaults."""
     cls = NAVIGATORS.get(method)
     config = build_config(cls.Config, params, where=f"params of method {method!r}")

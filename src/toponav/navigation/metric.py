@@ -198,7 +198,10 @@ class MetricNavigator(Navigator):
             self._status = NavStatus.lost("particle filter not converged")
             target = np.array([2.0, 0.0])
             cmd = self._dwa.compute(
-                self._last_cmd.v, self._last_cmd.w, target, obstacles,
+                self._last_cmd.v,
+                self._last_cmd.w,
+                target,
+                obstacles,
                 Command(0.5 * self._follower.config.max_speed, 0.3),
             )
             self._last_cmd = cmd
@@ -214,7 +217,9 @@ class MetricNavigator(Navigator):
         if self._best_goal_t is None or d_goal < self._best_goal_d - 0.25:
             self._best_goal_d, self._best_goal_t = d_goal, obs.t
         elif obs.t - self._best_goal_t > self.config.stuck_timeout_s:
-            self._status = NavStatus.failed(f"stuck: no progress toward the goal for {self.config.stuck_timeout_s:.0f} s")
+            self._status = NavStatus.failed(
+                f"stuck: no progress toward the goal for {self.config.stuck_timeout_s:.0f} s"
+            )
             return self._stop()
 
         if self._needs_plan(obs.t, est):

@@ -29,12 +29,21 @@ def plot_grid(ax, grid: OccupancyGrid, alpha: float = 1.0) -> None:
         # Cell centres are drawn as a rotated mesh; rare for real maps, so exactness beats speed.
         rr, cc = np.meshgrid(np.arange(g.rows + 1) - 0.5, np.arange(g.cols + 1) - 0.5, indexing="ij")
         xy = g.cell_to_world(np.stack([rr, cc], axis=-1))
-        ax.pcolormesh(xy[..., 0], xy[..., 1], grid_image(grid), cmap="gray", vmin=0, vmax=1,
-                      alpha=alpha, shading="flat")
+        ax.pcolormesh(
+            xy[..., 0], xy[..., 1], grid_image(grid), cmap="gray", vmin=0, vmax=1, alpha=alpha, shading="flat"
+        )
     else:
         xmin, xmax, ymin, ymax = g.bounds()
-        ax.imshow(grid_image(grid), cmap="gray", vmin=0, vmax=1, origin="lower",
-                  extent=(xmin, xmax, ymin, ymax), interpolation="nearest", alpha=alpha)
+        ax.imshow(
+            grid_image(grid),
+            cmap="gray",
+            vmin=0,
+            vmax=1,
+            origin="lower",
+            extent=(xmin, xmax, ymin, ymax),
+            interpolation="nearest",
+            alpha=alpha,
+        )
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -48,8 +57,12 @@ def known_bounds(grid: OccupancyGrid, margin: float = 1.0) -> tuple[float, float
     lo, hi = rc.min(axis=0), rc.max(axis=0)
     corners = grid.geometry.cell_to_world(np.array([[lo[0], lo[1]], [lo[0], hi[1]], [hi[0], lo[1]], [hi[0], hi[1]]]))
     r = grid.resolution
-    return (float(corners[:, 0].min() - margin - r), float(corners[:, 0].max() + margin + r),
-            float(corners[:, 1].min() - margin - r), float(corners[:, 1].max() + margin + r))
+    return (
+        float(corners[:, 0].min() - margin - r),
+        float(corners[:, 0].max() + margin + r),
+        float(corners[:, 1].min() - margin - r),
+        float(corners[:, 1].max() + margin + r),
+    )
 
 
 def crop_to(ax, bounds: tuple[float, float, float, float], points: np.ndarray | None = None) -> None:

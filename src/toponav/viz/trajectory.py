@@ -18,8 +18,14 @@ from toponav.viz.maps import crop_to, known_bounds, plot_grid, save_figure  # no
 def _places(ax, places: dict[str, np.ndarray], goals: Sequence[str]) -> None:
     for name, xy in places.items():
         is_goal = name in goals
-        ax.plot(xy[0], xy[1], "*" if is_goal else "o", color="tab:red" if is_goal else "tab:blue",
-                ms=9 if is_goal else 4, zorder=5)
+        ax.plot(
+            xy[0],
+            xy[1],
+            "*" if is_goal else "o",
+            color="tab:red" if is_goal else "tab:blue",
+            ms=9 if is_goal else 4,
+            zorder=5,
+        )
         ax.annotate(name, (xy[0], xy[1]), fontsize=7, xytext=(4, 4), textcoords="offset points", zorder=6)
 
 
@@ -54,8 +60,9 @@ def plot_trial(
     panels = 1 if (same_frame or prior is None) else 2
     wb = known_bounds(world)
     aspect = (wb[3] - wb[2]) / max(wb[1] - wb[0], 1e-9)
-    fig, axes = plt.subplots(1, panels, figsize=(7 * panels, min(7 * aspect, 14) + 1.0), squeeze=False,
-                             layout="constrained")
+    fig, axes = plt.subplots(
+        1, panels, figsize=(7 * panels, min(7 * aspect, 14) + 1.0), squeeze=False, layout="constrained"
+    )
     ax_w = axes[0, 0]
     plot_grid(ax_w, world)
     ax_w.set_title("world (truth)" if panels == 2 else "world: truth (blue), estimate (orange)")
@@ -74,8 +81,15 @@ def plot_trial(
     cmap = plt.get_cmap("viridis")
     for i, (t, parts) in enumerate(snapshots):
         if len(parts):
-            ax_b.scatter(parts[:, 0], parts[:, 1], s=2, color=cmap(i / max(len(snapshots) - 1, 1)),
-                         alpha=0.5, zorder=3, label=f"particles t={t:.0f}s" if i in (0, len(snapshots) - 1) else None)
+            ax_b.scatter(
+                parts[:, 0],
+                parts[:, 1],
+                s=2,
+                color=cmap(i / max(len(snapshots) - 1, 1)),
+                alpha=0.5,
+                zorder=3,
+                label=f"particles t={t:.0f}s" if i in (0, len(snapshots) - 1) else None,
+            )
     ok = np.isfinite(estimate[:, 0]) if len(estimate) else np.zeros(0, bool)
     if ok.any():
         e = np.where(ok[:, None], estimate, np.nan)

@@ -12,7 +12,15 @@ from toponav.core.errors import UnknownName
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 """Where the bundled worlds live (package data)."""
-WORLD_FILES = ("world.yaml", "world.pgm", "plan.yaml", "plan.pgm", "places.yaml", "scenario.yaml", "demo.yaml")
+WORLD_FILES = (
+    "world.yaml",
+    "world.pgm",
+    "plan.yaml",
+    "plan.pgm",
+    "places.yaml",
+    "scenario.yaml",
+    "demo.yaml",
+)
 """The files of every bundled world."""
 
 
