@@ -63,7 +63,7 @@ def bench_mcl(quick: bool) -> list[dict]:
         if quick and particles > 2000:
             continue
         cfg = MCLConfig(
-            particles=particles, max_beams=beams, update_min_d=0.0, update_min_a=0.0, resample_ess_ratio=1.01
+            particles=particles, max_beams=beams, update_min_d=0.0, update_min_a=0.0, resample_ess_ratio=1.0
         )
         mcl = MonteCarloLocalizer(grid, cfg, np.random.default_rng(2))
         start = grid.free_cells_world()[len(grid.free_cells_world()) // 2]

@@ -40,3 +40,17 @@ def test_metric_on_the_real_hbrs_map():
     assert s["tasks"] >= 20
     assert s["success_rate"] >= 0.95, s
     assert s["collisions"] == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("world", ["office-loop", "office-comb", "office-open"])
+def test_metric_on_each_bundled_world(world):
+    """The baseline on the exact world map: >= 95 % of >= 20 trial-tasks, no collisions."""
+    from toponav.sim.worlds import world_path
+
+    sc = load_scenario(world_path(world) / "scenario.yaml").with_overrides(trials=4)
+    res = run_scenario(sc, workers=1)
+    s = res.summary()
+    assert s["tasks"] >= 20
+    assert s["success_rate"] >= 0.95, s
+    assert s["collisions"] == 0
