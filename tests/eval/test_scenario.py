@@ -34,6 +34,7 @@ def test_good_scenario_loads(scenario_dir, good_yaml):
             r"places\.b\.world: .*not on a free",
         ),
         (lambda s: s.replace("kind: grid", "kind: napkin"), r"prior\.kind"),
+        (lambda s: s.replace("kind: grid, map: world.yaml", "kind: teach"), r"prior\.kind: method 'metric' works on"),
         (lambda s: s + "params: {warp_drive: 1}\n", r"unknown key\(s\) warp_drive"),
         (lambda s: s.replace("success_radius: 0.5", "success_radius: fast"), r"success_radius"),
     ],

@@ -203,13 +203,18 @@ class Scenario:
         new_params = self.params if params is None else params
         if method and method != self.method and params is None:
             new_params = {}
-        _check_params(new_method, new_params, self.path)
+        _check_method(new_method, new_params, self.prior.kind, self.path)
         return replace(self, method=new_method, seeds=seeds, params=new_params)
 
 
-def _check_params(method: str, params: dict[str, Any], path: Path) -> None:
+def _check_method(method: str, params: dict[str, Any], prior_kind: str, path: Path) -> None:
+    cls = NAVIGATORS.get(method)
+    if cls.priors and prior_kind not in cls.priors:
+        raise ScenarioError(
+            f"{path}: prior.kind: method {method!r} works on priors {', '.join(cls.priors)}, not {prior_kind!r}"
+        )
     try:
-        build_config(NAVIGATORS.get(method).Config, params, where="params")
+        build_config(cls.Config, params, where="params")
     except ConfigError as err:
         raise ScenarioError(f"{path}: {err} (method {method!r})") from None
 
@@ -304,7 +309,7 @@ def scenario_from_model(model: ScenarioModel, path: Path, *, check_places: bool 
     if model.method not in NAVIGATORS:
         raise ScenarioError(f"{path}: method: unknown method {model.method!r}; known: {', '.join(NAVIGATORS.names())}")
 
-    _check_params(model.method, model.params, path)
+    _check_method(model.method, model.params, model.prior.kind, path)
     try:
         robot = model.robot.spec()
     except ConfigError as err:

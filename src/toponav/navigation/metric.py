@@ -55,8 +55,9 @@ class MetricConfig:
         ``(alpha_slow, alpha_fast)`` used instead when the start is unknown
         (global localization), so that a wrong early mode can still be left.
     stuck_timeout_s
-        The task fails with ``stuck`` when the estimate has not come 0.25 m
-        closer to the goal for this long [s].
+        The task fails with ``stuck`` when the estimated position has not moved
+        0.25 m for this long [s] (a deadlock: wrong localization against a wall,
+        or no admissible motion).
     global_particles
         Particles spread over the free space for a global start; once the
         filter has converged the set is resampled down to ``particles``.
@@ -174,7 +175,7 @@ class MetricNavigator(Navigator):
         self._last_plan_t = -np.inf
         self._plan_failures = 0
         self._replans = 0
-        self._best_goal_d, self._best_goal_t = np.inf, None
+        self._anchor_xy, self._anchor_t = None, None
         self._follower.reset()
         self._status = NavStatus.running()
 
@@ -214,12 +215,10 @@ class MetricNavigator(Navigator):
         if d_goal <= self.config.goal_tolerance:
             self._status = NavStatus.succeeded()
             return self._stop()
-        if self._best_goal_t is None or d_goal < self._best_goal_d - 0.25:
-            self._best_goal_d, self._best_goal_t = d_goal, obs.t
-        elif obs.t - self._best_goal_t > self.config.stuck_timeout_s:
-            self._status = NavStatus.failed(
-                f"stuck: no progress toward the goal for {self.config.stuck_timeout_s:.0f} s"
-            )
+        if self._anchor_t is None or distance(est, self._anchor_xy) > 0.25:
+            self._anchor_xy, self._anchor_t = est[:2].copy(), obs.t
+        elif obs.t - self._anchor_t > self.config.stuck_timeout_s:
+            self._status = NavStatus.failed(f"stuck: has not moved 0.25 m in {self.config.stuck_timeout_s:.0f} s")
             return self._stop()
 
         if self._needs_plan(obs.t, est):
