@@ -25,9 +25,19 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help texts give units in [brackets]; never read them as markup
 )
 worlds_app = typer.Typer(help="The bundled simulated worlds.", no_args_is_help=True)
 app.add_typer(worlds_app, name="worlds")
+
+
+def _add_subcommands() -> None:
+    from toponav.cli.build_cmd import build_app
+
+    app.add_typer(build_app, name="build")
+
+
+_add_subcommands()
 
 console = Console()
 err_console = Console(stderr=True)

@@ -19,6 +19,11 @@ class MapFormatError(ToponavError):
     """A map file (ROS YAML, image, TopoMap JSON, ...) cannot be read as claimed."""
 
 
+class FloorPlanError(MapFormatError):
+    """A floor plan cannot be turned into a navigable map: no free space, an implausible scale,
+    places outside the building or not connected to each other."""
+
+
 class ScenarioError(ToponavError):
     """A scenario file is malformed: names the file, the field and what was expected."""
 
