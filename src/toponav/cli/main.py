@@ -33,8 +33,10 @@ app.add_typer(worlds_app, name="worlds")
 
 def _add_subcommands() -> None:
     from toponav.cli.build_cmd import build_app
+    from toponav.cli.vision_cmd import vision_app
 
     app.add_typer(build_app, name="build")
+    app.add_typer(vision_app, name="vision")
 
 
 _add_subcommands()

@@ -77,6 +77,140 @@ class LidarSpec:
 
 
 @dataclass(frozen=True)
+class LightingSpec:
+    """Lighting and sensor response of a simulated camera.
+
+    The renderer computes a linear radiance ``L`` per pixel (walls, floor and
+    ceiling lit by the building's lamps, plus sunlight where it falls) and
+    returns ``255 * clip(gain * tint * L, 0, 1) ** gamma`` plus sensor noise.
+
+    Parameters
+    ----------
+    gain
+        Global exposure gain (1 = nominal).
+    gamma
+        Response exponent (1 = linear; above 1 darkens mid-tones).
+    tint
+        Colour of the lamps, ``(r, g, b)`` multipliers.
+    ambient
+        Lamp light [0, 1] that reaches every surface; 1 = the textures as they are.
+    sun
+        Strength of direct sunlight added where it falls (0 = night, no sun).
+    sun_azimuth_deg, sun_elevation_deg
+        Direction towards the sun in the world frame [deg]: azimuth from the
+        world x axis, counter-clockwise; elevation above the horizon.
+    skylight_period, skylight_fill
+        Sunlight enters through a grid of square roof lights of side
+        ``skylight_fill * skylight_period`` every ``skylight_period`` [m];
+        ``skylight_fill = 1`` is an open roof. Walls cast shadows.
+    noise_std
+        Standard deviation of the Gaussian sensor noise [grey levels of 255].
+    distance_falloff
+        Distance [m] at which the lamps' light has fallen to half.
+    """
+
+    gain: float = 1.0
+    gamma: float = 1.0
+    tint: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    ambient: float = 1.0
+    sun: float = 0.0
+    sun_azimuth_deg: float = 30.0
+    sun_elevation_deg: float = 50.0
+    skylight_period: float = 3.0
+    skylight_fill: float = 0.5
+    noise_std: float = 2.0
+    distance_falloff: float = 12.0
+
+    def __post_init__(self) -> None:
+        _positive("lighting.gain", self.gain)
+        _positive("lighting.gamma", self.gamma)
+        _positive("lighting.skylight_period", self.skylight_period)
+        _positive("lighting.distance_falloff", self.distance_falloff)
+        if len(self.tint) != 3 or any(not (t >= 0 and np.isfinite(t)) for t in self.tint):
+            raise ConfigError("lighting.tint must be three non-negative numbers")
+        for name in ("ambient", "sun", "noise_std"):
+            v = getattr(self, name)
+            if not (v >= 0 and np.isfinite(v)):
+                raise ConfigError(f"lighting.{name} must be >= 0, got {v!r}")
+        if not 0.0 < self.skylight_fill <= 1.0:
+            raise ConfigError(f"lighting.skylight_fill must be in (0, 1], got {self.skylight_fill!r}")
+        if not 0.0 < self.sun_elevation_deg < 90.0:
+            raise ConfigError(f"lighting.sun_elevation_deg must be in (0, 90), got {self.sun_elevation_deg!r}")
+
+
+CAMERA_KINDS = ("panorama", "pinhole")
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    """A simulated camera: a cylindrical panorama or a ring of outward pinhole cameras.
+
+    Parameters
+    ----------
+    kind
+        ``"panorama"``: one cylindrical 360 deg image; ``"pinhole"``:
+        ``n_cameras`` pinhole cameras facing outwards at equal yaw steps, one
+        facing forward, their images side by side in decreasing bearing from
+        left to right like the panorama (slot ``j`` looks at yaw
+        ``(n_cameras // 2 - j) * 360 / n_cameras`` deg).
+    width, height
+        Image size [px]; for ``pinhole`` the width of the whole strip,
+        ``n_cameras`` times the width of one camera.
+    vfov_deg
+        Vertical field of view [deg].
+    hfov_deg
+        Horizontal field of view of each pinhole camera [deg]; None means
+        ``360 / n_cameras``. Ignored for a panorama.
+    n_cameras
+        Number of pinhole cameras.
+    mount_height
+        Height [m] of the optical centre above the floor.
+    wall_height
+        Height [m] of every wall (and of the ceiling).
+    max_range
+        Farther walls are not drawn [m].
+    T_base_camera
+        Pose of the camera in ``base_link`` ``(x, y, theta)``.
+    texture_seed
+        Picks the wall pictures; the same world and seed give the same walls.
+    lighting
+        Lighting and sensor response.
+    """
+
+    kind: str = "panorama"
+    width: int = 512
+    height: int = 128
+    vfov_deg: float = 60.0
+    hfov_deg: float | None = None
+    n_cameras: int = 5
+    mount_height: float = 1.0
+    wall_height: float = 2.5
+    max_range: float = 30.0
+    T_base_camera: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    texture_seed: int = 0
+    lighting: LightingSpec = field(default_factory=LightingSpec)
+
+    def __post_init__(self) -> None:
+        if self.kind not in CAMERA_KINDS:
+            raise ConfigError(f"camera.kind must be one of {', '.join(CAMERA_KINDS)}, got {self.kind!r}")
+        if int(self.width) < 8 or int(self.height) < 8:
+            raise ConfigError(f"camera image must be at least 8 x 8 px, got {self.width!r} x {self.height!r}")
+        if not 0.0 < self.vfov_deg < 180.0:
+            raise ConfigError(f"camera.vfov_deg must be in (0, 180), got {self.vfov_deg!r}")
+        _positive("camera.wall_height", self.wall_height)
+        _positive("camera.max_range", self.max_range)
+        if not 0.0 < self.mount_height < self.wall_height:
+            raise ConfigError("camera.mount_height must be in (0, wall_height)")
+        if self.kind == "pinhole":
+            if int(self.n_cameras) < 1:
+                raise ConfigError(f"camera.n_cameras must be >= 1, got {self.n_cameras!r}")
+            if int(self.width) % int(self.n_cameras) != 0:
+                raise ConfigError(f"camera.width ({self.width}) must be a multiple of n_cameras ({self.n_cameras})")
+            if self.hfov_deg is not None and not 0.0 < self.hfov_deg < 180.0:
+                raise ConfigError(f"camera.hfov_deg must be in (0, 180), got {self.hfov_deg!r}")
+
+
+@dataclass(frozen=True)
 class RobotSpec:
     """A differential-drive robot: body, limits and sensors.
 
@@ -93,6 +227,9 @@ class RobotSpec:
     odom_alphas
         The four-alpha odometry noise model (rot<-rot, rot<-trans,
         trans<-trans, trans<-rot), as in Thrun et al.
+    camera
+        The camera, or None for a robot without one (observations then
+        carry no image).
     """
 
     radius: float = 0.25
@@ -102,6 +239,7 @@ class RobotSpec:
     max_angular_accel: float = 3.0
     lidar: LidarSpec = field(default_factory=LidarSpec)
     odom_alphas: tuple[float, float, float, float] = (0.05, 0.01, 0.05, 0.01)
+    camera: CameraSpec | None = None
 
     def __post_init__(self) -> None:
         for name in ("radius", "max_speed", "max_angular_speed", "max_accel", "max_angular_accel"):

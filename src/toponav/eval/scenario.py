@@ -17,7 +17,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from toponav.core.errors import ConfigError, MapFormatError, ScenarioError, ToponavError
-from toponav.core.types import LidarSpec, RobotSpec
+from toponav.core.types import CameraSpec, LidarSpec, LightingSpec, RobotSpec
 from toponav.io.ros_map import load_ros_map
 from toponav.maps.grid import OccupancyGrid
 from toponav.navigation import NAVIGATORS
@@ -41,6 +41,42 @@ class LidarModel(_Model):
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
+class LightingModel(_Model):
+    gain: float = Field(1.0, gt=0)
+    gamma: float = Field(1.0, gt=0)
+    tint: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    ambient: float = Field(1.0, ge=0)
+    sun: float = Field(0.0, ge=0)
+    sun_azimuth_deg: float = 30.0
+    sun_elevation_deg: float = Field(50.0, gt=0, lt=90)
+    skylight_period: float = Field(3.0, gt=0)
+    skylight_fill: float = Field(0.5, gt=0, le=1)
+    noise_std: float = Field(2.0, ge=0)
+    distance_falloff: float = Field(12.0, gt=0)
+
+    def spec(self) -> LightingSpec:
+        return LightingSpec(**self.model_dump())
+
+
+class CameraModel(_Model):
+    kind: Literal["panorama", "pinhole"] = "panorama"
+    width: int = Field(512, ge=8)
+    height: int = Field(128, ge=8)
+    vfov_deg: float = Field(60.0, gt=0, lt=180)
+    hfov_deg: float | None = Field(None, gt=0, lt=180)
+    n_cameras: int = Field(5, ge=1)
+    mount_height: float = Field(1.0, gt=0)
+    wall_height: float = Field(2.5, gt=0)
+    max_range: float = Field(30.0, gt=0)
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    texture_seed: int = 0
+    lighting: LightingModel = LightingModel()
+
+    def spec(self) -> CameraSpec:
+        d = self.model_dump(exclude={"offset", "lighting"})
+        return CameraSpec(**d, T_base_camera=tuple(self.offset), lighting=self.lighting.spec())
+
+
 class RobotModel(_Model):
     radius: float = Field(0.25, gt=0)
     max_speed: float = Field(0.6, gt=0)
@@ -49,6 +85,7 @@ class RobotModel(_Model):
     max_angular_accel: float = Field(3.0, gt=0)
     odom_noise: tuple[float, float, float, float] = (0.05, 0.01, 0.05, 0.01)
     lidar: LidarModel = LidarModel()
+    camera: CameraModel | None = None
 
     def spec(self) -> RobotSpec:
         lidar = self.lidar
@@ -69,6 +106,7 @@ class RobotModel(_Model):
                 max_range_prob=lidar.max_range_prob,
                 T_base_laser=tuple(lidar.offset),
             ),
+            camera=None if self.camera is None else self.camera.spec(),
         )
 
 

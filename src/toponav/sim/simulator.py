@@ -1,4 +1,4 @@
-"""The closed-loop simulator: one robot, wheel odometry and a lidar in a world."""
+"""The closed-loop simulator: one robot, wheel odometry, a lidar and optionally a camera in a world."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import numpy as np
 
 from toponav.core.errors import ConfigError
 from toponav.core.types import Command, Observation, RobotSpec
+from toponav.sim.camera import CameraSim
 from toponav.sim.lidar import LidarSim
 from toponav.sim.odometry import WheelOdometry
 from toponav.sim.robot import DiffDriveRobot
@@ -15,9 +16,13 @@ from toponav.sim.world import World
 class Simulator:
     """Steps a :class:`DiffDriveRobot` in a :class:`World` and produces observations.
 
-    The odometry and the lidar draw from separate streams spawned from
-    ``rng`` (odometry first), so changing the lidar (its beam count, say) does
-    not change the odometry noise. The same ``rng`` seed gives the same run.
+    The odometry, the lidar and the camera draw from separate streams spawned
+    from ``rng`` (odometry first, then lidar, then camera), so changing the
+    lidar (its beam count, say) or adding a camera does not change the
+    odometry or lidar noise. The same ``rng`` seed gives the same run.
+    When ``robot_spec.camera`` is set, observations carry an ``image``
+    rendered by :class:`~toponav.sim.camera.CameraSim` (its camera model is
+    :attr:`camera_model`).
 
     Parameters
     ----------
@@ -34,6 +39,8 @@ class Simulator:
     scan_every
         A scan is produced at every ``scan_every``-th step (step 0 included);
         the other observations carry ``scan=None``.
+    image_every
+        Likewise for camera images (when the robot has a camera).
 
     Raises
     ------
@@ -49,11 +56,14 @@ class Simulator:
         rng: np.random.Generator,
         dt: float = 0.1,
         scan_every: int = 1,
+        image_every: int = 1,
     ) -> None:
         if not dt > 0.0:
             raise ConfigError(f"simulator dt must be positive, got {dt!r}")
         if int(scan_every) < 1:
             raise ConfigError(f"scan_every must be >= 1, got {scan_every!r}")
+        if int(image_every) < 1:
+            raise ConfigError(f"image_every must be >= 1, got {image_every!r}")
         self.world = world
         self.robot_spec = robot_spec
         self.dt = float(dt)
@@ -63,6 +73,12 @@ class Simulator:
         self.odometry = WheelOdometry(robot_spec.odom_alphas, odom_rng)
         self.odometry.reset(self.robot.xyt)
         self.lidar = LidarSim(robot_spec.lidar, world, lidar_rng)
+        # Spawned after the first two, so the odometry and lidar streams are the same with or without a camera.
+        (camera_rng,) = rng.spawn(1)
+        self.image_every = int(image_every)
+        self.camera: CameraSim | None = None
+        if robot_spec.camera is not None:
+            self.camera = CameraSim(robot_spec.camera, world, camera_rng)
         self._k = 0
         self._traj: list[tuple[float, float, float]] = [self.robot.xyt]
         self._obs: Observation | None = None
@@ -107,11 +123,19 @@ class Simulator:
         """``(K + 1, 3)`` true poses from the start to now, one per step."""
         return np.array(self._traj, dtype=np.float64)
 
+    @property
+    def camera_model(self):
+        """The camera model (:mod:`toponav.vision.camera_model`), or None without a camera."""
+        return None if self.camera is None else self.camera.model
+
     def observe(self) -> Observation:
         """The observation at the current time; repeated calls return the same one."""
         if self._obs is None:
             scan = self.lidar.scan(self.robot.xyt) if self._k % self.scan_every == 0 else None
-            self._obs = Observation(t=self.t, odom=self.odometry.pose, scan=scan)
+            image = None
+            if self.camera is not None and self._k % self.image_every == 0:
+                image = self.camera.render(self.robot.xyt)
+            self._obs = Observation(t=self.t, odom=self.odometry.pose, scan=scan, image=image)
         return self._obs
 
     def step(self, cmd: Command) -> None:
