@@ -14,6 +14,7 @@ from toponav.navigation.base import (
     register_navigator,
 )
 from toponav.navigation.metric import MetricConfig, MetricNavigator
+from toponav.navigation.topometric import TopometricConfig, TopometricNavigator
 
 __all__ = [
     "NAVIGATORS",
@@ -23,6 +24,8 @@ __all__ = [
     "Navigator",
     "Prior",
     "StartHint",
+    "TopometricConfig",
+    "TopometricNavigator",
     "build_config",
     "make_navigator",
     "register_navigator",

@@ -1,0 +1,427 @@
+"""The ``topometric`` method: navigation on a floor plan's topometric map.
+
+Algorithm 2 of cognitive navigation using a floor plan, with a laser:
+
+- **Hybrid state**: the previous node of the route and the robot's pose
+  relative to it, carried by odometry between nodes. Inside a node's radius
+  the pose is corrected by correlative scan matching against the plan
+  (:class:`~toponav.localization.scan_match.ScanMatcher`), on the evidence
+  of the last few scans stacked by odometry, and only when enough of the
+  points agree with the plan's walls (furniture and cubicles the plan lacks
+  do not count against a match, and do not pull it).
+- **Planning**, on three levels: the logical route (Dijkstra over the
+  topometric map's nodes, :func:`~toponav.planning.route.plan_route`); the
+  regional nominal path (the route's direction guide points,
+  :mod:`toponav.planning.regional`); the local level: the region exit
+  points of the current scan (Algorithm 3) and the best of them for the
+  next guide point by direction cost (Algorithm 4,
+  :mod:`toponav.planning.exits`).
+- **Local motion**: the dynamic window toward the chosen exit (or toward the
+  next guide point when no exit fits its direction, and toward the goal on
+  the final approach), which keeps the motion collision free among
+  obstacles the plan lacks.
+
+The topometric map is built from the plan grid in :meth:`reset`
+(:func:`~toponav.topology.build_floorplan.build_floorplan_topomap`), or
+loaded from ``prior.extras["topomap_path"]``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from toponav.control.dwa import DWAConfig, DynamicWindow
+from toponav.core.errors import ConfigError, NoRoute
+from toponav.core.se2 import compose, distance, inverse, relative, transform_points
+from toponav.core.types import Command, NavStatus, Observation, RobotSpec
+from toponav.localization.scan_match import ScanEvidence, ScanMatcher, ScanMatcherConfig
+from toponav.navigation.base import Goal, Navigator, Prior, StartHint, register_navigator
+from toponav.planning.exits import ExitConfig, ExitPoint, detect_exits, exit_costs
+from toponav.planning.regional import GuideTracker, RegionalPath, regional_path
+from toponav.planning.route import plan_route
+from toponav.topology.build_floorplan import FloorPlanGraphConfig, build_floorplan_topomap
+from toponav.topology.graph import TopoMap
+
+
+@dataclass(frozen=True)
+class TopometricConfig:
+    """Parameters of the ``topometric`` method (the paper's where it gives them).
+
+    Parameters
+    ----------
+    node_radius
+        Radius ``r`` [m] of a node's region, where scan matching corrects the
+        pose (3.5 m in the paper).
+    guide_spacing
+        Distance [m] between direction guide points (1 m in the paper).
+    guide_lookahead
+        The next guide point is the first at least this far [m] ahead of the robot on the route.
+    evidence_scans
+        Scans stacked (by odometry) into one match: the evidence accumulated
+        over a sequence of observations within the node radius.
+    evidence_period_s
+        Time [s] between two scans added to the evidence.
+    match_period_s
+        Time [s] between two matches inside a node region.
+    match_between_nodes
+        Also match between nodes (the paper relies on SLAM / odometry there).
+    match_kinds
+        Node kinds whose region corrects the pose: the junctions and the
+        nodes on corridors, where the plan's walls are what the laser sees;
+        not rooms and places inside them, whose furniture the plan lacks.
+    max_exit_cost
+        An exit whose Algorithm-4 cost [rad] exceeds this is not taken; the
+        robot heads for the next guide point instead.
+    min_exit_distance
+        Exits closer than this [m] are passed already and not targeted.
+    max_exit_distance
+        An exit farther than this [m] is approached through a point this far along the line to it.
+    final_approach
+        Within this distance [m] of the goal the robot heads for it directly.
+    goal_tolerance
+        Distance [m] at which the goal counts as reached.
+    max_speed
+        Cruise speed [m/s]; None takes the robot's limit.
+    recovery_after_s
+        When the robot has made no progress along the route for this long
+        [s] (exits leading it around in a cluttered spot), it heads for the
+        next guide point directly until it has gained ``recovery_gain`` [m].
+    recovery_gain
+        See ``recovery_after_s``.
+    stuck_timeout_s
+        The task fails with ``stuck`` when the estimate has not moved 0.25 m for this long [s].
+    exits, scan_match, dwa
+        Settings of the exit detector, the scan matcher and the dynamic
+        window (whose preferred command passes through with 0.12 m of
+        clearance, and 0.02 m safety margin, so that the robot goes through
+        doors on its way to an exit).
+    """
+
+    node_radius: float = 3.5
+    guide_spacing: float = 1.0
+    guide_lookahead: float = 1.0
+    evidence_scans: int = 5
+    evidence_period_s: float = 0.2
+    match_period_s: float = 0.5
+    match_between_nodes: bool = False
+    match_kinds: tuple[str, ...] = ("junction", "subnode", "branch", "end")
+    max_exit_cost: float = 1.2
+    min_exit_distance: float = 0.6
+    max_exit_distance: float = 4.0
+    final_approach: float = 1.5
+    goal_tolerance: float = 0.2
+    max_speed: float | None = None
+    recovery_after_s: float = 8.0
+    recovery_gain: float = 1.5
+    stuck_timeout_s: float = 20.0
+    exits: ExitConfig = ExitConfig()
+    scan_match: ScanMatcherConfig = ScanMatcherConfig()
+    dwa: DWAConfig = DWAConfig(pass_through_clearance=0.12, safety_margin=0.02)
+
+    def __post_init__(self) -> None:
+        for name in (
+            "node_radius", "guide_spacing", "guide_lookahead", "evidence_period_s", "match_period_s",
+            "max_exit_cost", "max_exit_distance", "final_approach", "goal_tolerance", "stuck_timeout_s",
+            "recovery_after_s", "recovery_gain",
+        ):  # fmt: skip
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and v > 0 and math.isfinite(v)):
+                raise ConfigError(f"{name} must be positive, got {v!r}")
+        if not self.min_exit_distance >= 0:
+            raise ConfigError(f"min_exit_distance must be >= 0, got {self.min_exit_distance!r}")
+        if not (isinstance(self.evidence_scans, int) and self.evidence_scans >= 1):
+            raise ConfigError(f"evidence_scans must be an integer >= 1, got {self.evidence_scans!r}")
+        if self.max_speed is not None and not self.max_speed > 0:
+            raise ConfigError(f"max_speed must be positive, got {self.max_speed!r}")
+        for name, cls in (("exits", ExitConfig), ("scan_match", ScanMatcherConfig), ("dwa", DWAConfig)):
+            v = getattr(self, name)
+            if isinstance(v, dict):
+                try:
+                    object.__setattr__(self, name, cls(**v))
+                except TypeError as err:
+                    raise ConfigError(f"{name}: {err}") from None
+            elif not isinstance(v, cls):
+                raise ConfigError(f"{name} must be a mapping of {cls.__name__} settings, got {v!r}")
+
+
+def load_or_build_topomap(prior: Prior, robot: RobotSpec, config: TopometricConfig) -> TopoMap:
+    """The prior's topometric map: loaded from ``extras["topomap_path"]`` or built from its grid."""
+    path = prior.extras.get("topomap_path")
+    if path is not None:
+        return TopoMap.load(path)
+    if prior.grid is None:
+        raise ConfigError("method 'topometric' needs a floor plan grid (prior.map) or a prior.topomap")
+    cfg = FloorPlanGraphConfig(
+        robot_radius=robot.radius, node_radius=config.node_radius, guide_spacing=config.guide_spacing
+    )
+    return build_floorplan_topomap(prior.grid, prior.places, cfg)
+
+
+@register_navigator("topometric")
+class TopometricNavigator(Navigator):
+    """Hybrid-state localization, route / nominal path / exit-point planning, dynamic window."""
+
+    Config = TopometricConfig
+    priors = ("floorplan",)
+
+    def __init__(self, robot: RobotSpec, config: TopometricConfig, rng: np.random.Generator) -> None:
+        super().__init__(robot, config, rng)
+        self._speed = min(config.max_speed or robot.max_speed, robot.max_speed)
+        self._dwa = DynamicWindow(config.dwa, robot)
+        self.topomap: TopoMap | None = None
+        self._matcher: ScanMatcher | None = None
+        self._evidence = ScanEvidence(config.evidence_scans, max_range=robot.lidar.max_range * 0.8)
+        self._T_map_odom = np.zeros(3)
+        self._odom_seen = False
+        self._est: np.ndarray | None = None
+        self._goal: Goal | None = None
+        self._path: RegionalPath | None = None
+        self._tracker: GuideTracker | None = None
+        self._last_cmd = Command()
+        self._target_map: np.ndarray | None = None
+        self._exits: list[ExitPoint] = []
+        self._prev_node: str | None = None
+        self._reset_counters()
+
+    def _reset_counters(self) -> None:
+        self._matches = 0
+        self._rejected = 0
+        self._exit_steps = 0
+        self._guide_steps = 0
+        self._last_evidence_t = -np.inf
+        self._last_match_t = -np.inf
+        self._anchor_xy: np.ndarray | None = None
+        self._anchor_t = 0.0
+        self._best_progress = -np.inf
+        self._progress_t = 0.0
+        self._recovery_until: float | None = None
+        self._recoveries = 0
+        self._unsticks = 0
+
+    # -- lifecycle -----------------------------------------------------------------
+    def reset(self, prior: Prior, start: StartHint, goal: Goal) -> None:
+        if start.pose is None:
+            raise ConfigError("method 'topometric' needs a known start pose (start at a node, as in the paper)")
+        self.topomap = load_or_build_topomap(prior, self.robot, self.config)
+        if prior.grid is not None:
+            self._matcher = ScanMatcher(prior.grid, self.config.scan_match)
+        self._node_ids = self.topomap.node_ids
+        self._node_xy = np.array([self.topomap.node(n).xy for n in self._node_ids]).reshape(-1, 2)
+        self._node_r = np.array([self.topomap.node(n).radius or self.config.node_radius for n in self._node_ids])
+        self._node_match = np.array([self.topomap.node(n).kind in self.config.match_kinds for n in self._node_ids])
+        self._start_pose = np.asarray(start.pose, dtype=np.float64).copy()
+        self._odom_seen = False
+        self._est = self._start_pose.copy()
+        self._evidence.clear()
+        self._last_cmd = Command()
+        self._prev_node = self.topomap.nearest_node(self._est[:2])
+        self._reset_counters()
+        self.set_goal(goal)
+
+    def set_goal(self, goal: Goal) -> None:
+        assert self.topomap is not None, "reset() first"
+        self._goal = goal
+        self._status = NavStatus.running()
+        self._anchor_xy = None
+        self._best_progress = -np.inf
+        self._recovery_until = None
+        est = self._est if self._est is not None else self._start_pose
+        start_id = self.topomap.nearest_node(est[:2])
+        places = self.topomap.places
+        goal_id = places.get(goal.name) if goal.name else None
+        if goal_id is None:
+            goal_id = self.topomap.nearest_node(goal.position)
+        try:
+            route = plan_route(self.topomap, start_id, goal_id, heuristic=False)
+        except NoRoute as err:
+            self._status = NavStatus.failed(f"no_route: {err}")
+            self._path, self._tracker = None, None
+            return
+        self._path = regional_path(self.topomap, route.nodes, goal.position, self.config.guide_spacing)
+        self._tracker = GuideTracker(self._path, self.config.guide_lookahead)
+        self._tracker.update(est[:2])
+        self._prev_node = route.nodes[self._tracker.previous_node()]
+
+    # -- control cycle ---------------------------------------------------------------
+    def step(self, obs: Observation) -> Command:
+        assert self.topomap is not None and self._goal is not None, "reset() first"
+        odom = np.asarray(obs.odom, dtype=np.float64)
+        if not self._odom_seen:
+            self._T_map_odom = compose(self._start_pose, inverse(odom))
+            self._odom_seen = True
+        est = compose(self._T_map_odom, odom)
+        if obs.scan is not None:
+            est = self._localize(obs, odom, est)
+        self._est = est
+        if self._status.done or self._path is None or self._tracker is None:
+            return self._stop()
+
+        goal = self._goal.position
+        d_goal = float(distance(est, goal))
+        if d_goal <= self.config.goal_tolerance:
+            self._status = NavStatus.succeeded()
+            return self._stop()
+        if self._anchor_xy is None or distance(est, self._anchor_xy) > 0.25:
+            self._anchor_xy, self._anchor_t = est[:2].copy(), obs.t
+        elif obs.t - self._anchor_t > self.config.stuck_timeout_s:
+            self._status = NavStatus.failed(f"stuck: has not moved 0.25 m in {self.config.stuck_timeout_s:.0f} s")
+            return self._stop()
+
+        m = self._tracker.update(est[:2])
+        self._watch_progress(obs.t)
+        self._prev_node = self._path.nodes[self._tracker.previous_node()]
+        guide = self._path.guide[m]
+        target_map = self._choose_target(obs, est, guide, d_goal)
+        self._target_map = target_map
+        target = transform_points(inverse(est), target_map[None, :])[0]
+        obstacles = obs.scan.points_base() if obs.scan is not None else np.zeros((0, 2))
+        cmd = self._dwa.compute(self._last_cmd.v, self._last_cmd.w, target, obstacles, self._preferred(target))
+        cmd = self._unstick(cmd, target)
+        self._last_cmd = cmd
+        return cmd
+
+    def _localize(self, obs: Observation, odom: np.ndarray, est: np.ndarray) -> np.ndarray:
+        """Accumulate evidence; inside a node region, correct the pose by scan matching."""
+        cfg = self.config
+        assert obs.scan is not None
+        if obs.t - self._last_evidence_t >= cfg.evidence_period_s - 1e-9:
+            self._evidence.add(odom, obs.scan)
+            self._last_evidence_t = obs.t
+        if self._matcher is None or len(self._evidence) < cfg.evidence_scans:
+            return est
+        if obs.t - self._last_match_t < cfg.match_period_s - 1e-9:
+            return est
+        inside = np.hypot(*(self._node_xy - est[:2]).T) <= self._node_r
+        in_node = bool(np.any(inside & self._node_match))
+        if not (in_node or cfg.match_between_nodes):
+            return est
+        self._last_match_t = obs.t
+        # The cloud is in the frame of the last scan added: match the estimate of that instant.
+        odom_last = self._evidence.last_odom()
+        est_last = compose(self._T_map_odom, odom_last)
+        res = self._matcher.match(est_last, self._evidence.cloud())
+        if not res.accepted or res.inlier_fraction < res.prior_inlier_fraction:
+            self._rejected += 1
+            return est
+        self._matches += 1
+        self._T_map_odom = compose(res.pose, inverse(odom_last))
+        return compose(self._T_map_odom, odom)
+
+    def _watch_progress(self, t: float) -> None:
+        """Enter / leave the recovery mode (guide points only) on the progress along the route."""
+        assert self._tracker is not None
+        p = self._tracker.progress
+        if self._recovery_until is not None:
+            if p >= self._recovery_until:
+                self._recovery_until = None
+                self._best_progress, self._progress_t = p, t
+            return
+        if p > self._best_progress + 0.3:
+            self._best_progress, self._progress_t = p, t
+        elif t - self._progress_t > self.config.recovery_after_s:
+            self._recovery_until = p + self.config.recovery_gain
+            self._recoveries += 1
+
+    def _choose_target(self, obs: Observation, est: np.ndarray, guide: np.ndarray, d_goal: float) -> np.ndarray:
+        """The local way-point in the map frame: the best exit, the next guide point, or the goal."""
+        cfg = self.config
+        assert self._path is not None and self._goal is not None
+        if d_goal <= cfg.final_approach or obs.scan is None:
+            self._guide_steps += 1
+            return np.asarray(self._goal.position, dtype=np.float64)[:2] if d_goal <= cfg.final_approach else guide[:2]
+        exits = [e for e in detect_exits(obs.scan, cfg.exits) if e.distance >= cfg.min_exit_distance]
+        obstacles = obs.scan.points_base()
+        reachable = [e for e in exits if self._reachable(e.point, obstacles)]
+        exits = reachable or exits
+        self._exits = exits
+        if exits:
+            cost = exit_costs(exits, float(est[2]), guide)
+            k = int(np.argmin(cost))
+            # In recovery (no progress along the route), any reachable exit beats a blocked guide point.
+            if cost[k] <= cfg.max_exit_cost or (self._recovery_until is not None and reachable):
+                self._exit_steps += 1
+                p = exits[k].point
+                dist = float(np.hypot(*p))
+                if dist > cfg.max_exit_distance:
+                    p = p * (cfg.max_exit_distance / dist)
+                return transform_points(est, p[None, :])[0]
+        self._guide_steps += 1
+        return guide[:2].copy()
+
+    def _reachable(self, p: np.ndarray, obstacles: np.ndarray) -> bool:
+        """Whether the straight line from the robot to ``p`` (base frame) keeps clear of the scan points."""
+        if len(obstacles) == 0:
+            return True
+        L2 = float(p @ p)
+        if L2 <= 1e-12:
+            return True
+        t = np.clip(obstacles @ p / L2, 0.0, 1.0)
+        d = np.hypot(*(obstacles - t[:, None] * p[None, :]).T)
+        return bool(d.min() >= self.robot.radius + self.config.dwa.safety_margin)
+
+    def _unstick(self, cmd: Command, target: np.ndarray) -> Command:
+        """Leave a standstill of the dynamic window's scoring (a tight door, a target behind a
+        corner): the admissible arc that heads best for the target, else a turn toward it."""
+        res = self._dwa.last
+        if res is None or res.mode != "scored" or abs(cmd.v) > 0.01 or abs(cmd.w) > 0.05:
+            return cmd
+        bearing = float(math.atan2(target[1], target[0]))
+        v, w = res.candidates[:, 0], res.candidates[:, 1]
+        ok = res.admissible & (v > 0.01)
+        if ok.any():
+            after = np.abs(np.angle(np.exp(1j * (bearing - w * self.config.dwa.sim_time))))
+            gain = np.where(ok, v * np.cos(np.minimum(after, np.pi / 2)), -np.inf)
+            k = int(np.argmax(gain))
+            if gain[k] > 0:
+                self._unsticks += 1
+                return Command(float(v[k]), float(w[k]))
+        self._unsticks += 1
+        lo, hi = self._dwa.window(self._last_cmd.v, self._last_cmd.w)[2:]
+        return Command(0.0, float(np.clip(math.copysign(0.6, bearing), lo, hi)))
+
+    def _preferred(self, target: np.ndarray) -> Command:
+        bearing = float(math.atan2(target[1], target[0]))
+        w = float(np.clip(2.0 * bearing, -self.robot.max_angular_speed, self.robot.max_angular_speed))
+        d = float(np.hypot(*target))
+        v = self._speed * max(0.0, math.cos(bearing)) ** 2 * min(1.0, d / 0.5)
+        if abs(bearing) > math.pi / 3:
+            v = 0.0
+        return Command(v, w)
+
+    def _stop(self) -> Command:
+        self._last_cmd = Command()
+        return self._last_cmd
+
+    # -- introspection -----------------------------------------------------------------
+    def estimate(self) -> np.ndarray | None:
+        return None if self._est is None else self._est.copy()
+
+    def hybrid_state(self) -> tuple[str | None, np.ndarray | None]:
+        """The previous node and the pose ``(3,)`` relative to it (its frame: its position, map axes)."""
+        if self._prev_node is None or self._est is None or self.topomap is None:
+            return self._prev_node, None
+        xy = self.topomap.node(self._prev_node).xy
+        return self._prev_node, relative(np.array([xy[0], xy[1], 0.0]), self._est)
+
+    def telemetry(self) -> dict:
+        out: dict = {}
+        if self._path is not None:
+            out["path"] = self._path.guide[:, :2].copy()
+        if self._target_map is not None:
+            out["target"] = self._target_map.copy()
+        if self._prev_node is not None:
+            out["prev_node"] = self._prev_node
+        return out
+
+    def figures(self) -> dict[str, float]:
+        return {
+            "matches": float(self._matches),
+            "rejected_matches": float(self._rejected),
+            "exit_steps": float(self._exit_steps),
+            "guide_steps": float(self._guide_steps),
+            "recoveries": float(self._recoveries),
+            "unsticks": float(self._unsticks),
+        }
