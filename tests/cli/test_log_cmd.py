@@ -54,7 +54,7 @@ def test_map_then_localize(corrected_log, tmp_path):
     assert yaml_path.exists() and (tmp_path / "out" / "room.pgm").exists() and (tmp_path / "m.png").exists()
     grid = load_ros_map(yaml_path)
     assert grid.resolution == pytest.approx(0.05) and grid.occupied.sum() > 100
-    assert "reference poses" in res.output
+    assert "reference poses" in " ".join(res.output.split())
 
     out = tmp_path / "run.json"
     res = runner.invoke(
@@ -87,7 +87,8 @@ def test_localize_errors(corrected_log, tmp_path):
     )
     assert isinstance(missing.exception, MapFormatError)
     no_map = runner.invoke(
-        log_app, ["localize", str(corrected_log), "--map", str(tmp_path / "none.yaml"), "--json", str(tmp_path / "z.json")]
+        log_app,
+        ["localize", str(corrected_log), "--map", str(tmp_path / "none.yaml"), "--json", str(tmp_path / "z.json")],
     )
     assert isinstance(no_map.exception, MapFormatError)
     raw = runner.invoke(

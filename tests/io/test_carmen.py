@@ -354,3 +354,21 @@ def test_raw_clf_and_course_robotlaser_log():
     assert course.has_reference and course.report.counts["ROBOTLASER1"] == 50
     s = course.scans[0]
     assert s.angles[0] == pytest.approx(-1.570796) and s.angles[-1] == pytest.approx(1.570796 + 0.000924, abs=1e-3)
+
+
+def test_reference_from_another_log_and_subset(tmp_path):
+    raw = write(tmp_path, "raw.log", [fl(RANGES, pose=(100.0 + i, 0.0, 0.0), t=float(i)) for i in range(6)])
+    corr = write(tmp_path, "run.log", [fl(RANGES, pose=(float(i), 5.0, 0.1), t=float(i)) for i in (1, 3, 5)])
+    log = read_carmen(raw, poses="raw").with_reference_from(read_carmen(corr, poses="corrected"))
+    ok = np.all(np.isfinite(log.reference), axis=1)
+    np.testing.assert_array_equal(ok, [False, True, False, True, False, True])
+    np.testing.assert_allclose(log.reference[3], [3.0, 5.0, 0.1])
+    assert log.odom[3, 0] == 103.0  # the log's own odometry is kept
+    assert any("reference poses of 3 scans" in n for n in log.report.notes)
+    part = log.subset(2, 4)
+    assert len(part) == 2 and np.isnan(part.reference[0, 0]) and part.reference[1, 0] == 3.0
+    late = write(tmp_path, "late.log", [fl(RANGES, t=50.0)])
+    with pytest.raises(MapFormatError, match="no time stamp matches"):
+        log.with_reference_from(read_carmen(late, poses="corrected"))
+    with pytest.raises(MapFormatError, match="no reference"):
+        log.with_reference_from(read_carmen(late, poses="raw"))

@@ -222,7 +222,7 @@ def test_global_localization_on_a_raw_log(log_map):
     cfg = LogLocalizeConfig(particles=4000, global_init=True)
     res = localize_log(raw, log_map, cfg, seed=2)
     s = res.summary
-    assert s["median_error_m"] is None and s["global"] and s["temperature"] == 30.0
+    assert s["median_error_m"] is None and s["global"] and s["beam_model"] == "amcl"
     assert s["converged"] and not s["diverged"]
     assert s["convergence_time_s"] is not None and s["convergence_time_s"] < 0.25 * raw.duration
     k = s["convergence_scan"]
@@ -230,6 +230,23 @@ def test_global_localization_on_a_raw_log(log_map):
     err = np.hypot(*(res.estimate[k:, :2] - truth[k:, :2]).T)
     assert np.median(err) < 0.05
     assert s["converged_attainable"] and s["convergence_scan_attainable"] <= k
+
+
+def test_raw_odometry_scored_against_a_partial_reference(log_map):
+    raw = make_log(reference=True, odom_frame=(30.0, 10.0, -2.0))
+    ref = raw.reference.copy()
+    ref[:5] = np.nan  # no reference for the first scans, then every other scan
+    ref[5::2] = np.nan
+    from dataclasses import replace
+
+    res = localize_log(replace(raw, reference=ref), log_map, LogLocalizeConfig(particles=300), seed=0)
+    s = res.summary
+    assert s["odometry"] == "log" and s["odom_noise"] == [0.0, 0.0]
+    assert s["scans"] == len(raw) - 6  # starts at the first scan with a reference pose
+    assert s["reference_scans"] == int(np.all(np.isfinite(ref), axis=1).sum())
+    assert s["median_error_m"] < 0.03 and not s["diverged"]
+    recs = res.records()
+    assert "error_m" in recs[0] and "error_m" not in recs[1]
 
 
 def test_configuration_errors(corrected_log):
@@ -244,13 +261,15 @@ def test_configuration_errors(corrected_log):
         LogLocalizeConfig(beam_model="beam")
     with_recovery = default_mcl_config(10, global_init=True, beam_model="amcl")
     with pytest.raises(ConfigError, match="recovery"):
-        LogLocalizeConfig(mcl=with_recovery)  # the relative product scores cannot feed recovery
-    LogLocalizeConfig(mcl=with_recovery, floor=True)
+        LogLocalizeConfig(mcl=with_recovery, floor=False)  # relative product scores cannot feed recovery
+    LogLocalizeConfig(mcl=with_recovery)  # the floor comes on with recovery
     LogLocalizeConfig(mcl=with_recovery, beam_model="amcl")
     with pytest.raises(ConfigError):
         LogLocalizeConfig(temperature=0.0)
     assert default_mcl_config(10, None, True).recovery and not default_mcl_config(10, None, False).recovery
-    assert default_mcl_config(10, (0.2, 0.1)).alphas == (0.01, 0.0005, pytest.approx(0.04), 0.0005)
+    assert default_mcl_config(10, None).update_min_d == 0.25  # raw logs: weigh after motion only
+    assert default_mcl_config(10, (0.1, 0.1)).update_min_d == 0.0
+    assert default_mcl_config(10, (0.2, 0.1)).alphas == pytest.approx((0.01, 0.0005, 0.04, 0.0005))
 
 
 def test_product_model_floor_scores_are_absolute(corrected_log):
@@ -285,16 +304,37 @@ def test_tracking_on_an_intel_excerpt():
 
 @needs_data
 @pytest.mark.realdata
-def test_global_localization_on_a_wean_excerpt():
+def test_tracking_raw_wean_odometry_on_the_wean_map():
+    """Raw odometry, the 25 cm laser offset and the map layout together: the scans keep fitting."""
     from toponav.io.cmu import read_wean_map
     from toponav.io.logs import read_log
 
     wean = SHARED_DATA / "cmu-wean-hall"
-    log = read_log(wean / "log" / "robotdata3.log.gz", max_scans=80)
+    log = read_log(wean / "log" / "robotdata3.log.gz", max_scans=150)
     grid = read_wean_map(wean / "map" / "wean.dat.gz")
-    res = localize_log(log, grid, LogLocalizeConfig(particles=8000, global_init=True), seed=0)
+    # the start pose that global runs over the whole log agree on
+    cfg = LogLocalizeConfig(particles=500, init_pose=(39.9, 41.5, -1.7), init_std=(0.1, 0.1, 0.05))
+    res = localize_log(log, grid, cfg, seed=0)
     s = res.summary
-    assert s["converged"] and s["convergence_time_s"] < 10.0
-    assert s["fit_after_convergence_median"] > 0.9
-    # the robot starts in the long corridor (y about 40 m)
-    assert 35.0 < res.estimate[-1, 1] < 45.0
+    assert s["fit_median"] > 0.95 and s["converged"] and s["convergence_time_s"] < 2.0
+    assert np.hypot(*(res.estimate[-1, :2] - [43.1, 39.8])) < 0.5
+    # a start 0.5 rad off fits worse
+    off = localize_log(
+        log, grid, LogLocalizeConfig(particles=500, init_pose=(39.9, 41.5, -1.2), init_std=(0.01, 0.01, 0.01)), seed=0
+    )
+    assert off.summary["fit_p05"] < s["fit_p05"]
+
+
+def test_product_model_does_not_weigh_a_scan_the_map_cannot_explain(corrected_log):
+    field = LikelihoodField(world(), 2.0)
+    model = ProductFieldModel(field, ProductFieldConfig(max_beams=60, min_explained=0.3, doubt_factor=1e6))
+    ring = LaserScan(np.full(BEAMS.size, 0.6), BEAMS.copy(), 0.01, 12.0)  # a wall 0.6 m all round: not in the map
+    cand = np.array([[6.0, 2.5, 0.0], [6.2, 2.4, 1.0], [3.0, 4.5, 2.0]])
+    np.testing.assert_allclose(model.score(cand, ring), 1.0, rtol=1e-3)  # weighed with a huge temperature
+    assert model.n_gated == 1
+    s = model.score(np.vstack([corrected_log.reference[10], cand]), corrected_log.scans[10])
+    assert model.n_gated == 1 and s[0] == 1.0 and np.all(s[1:] < 1e-3)
+    always = ProductFieldModel(field, ProductFieldConfig(max_beams=60))  # min_explained 0: every scan in full
+    near_wall = np.vstack([cand, [[0.7, 0.7, 0.0]]])  # the ring touches two walls there
+    full = always.score(near_wall, ring)
+    assert always.n_gated == 0 and full.argmax() == 3 and full[:3].max() < 0.5

@@ -96,11 +96,16 @@ def test_far_returns_clear_free_space_but_add_no_hit():
     assert far.is_free(np.array([[0.5, 3.0]]))[0] and not far.is_free(np.array([[0.7, 3.0]]))[0]
 
 
+def _trace(lo, seen, a, b, hit, l_hit=0.85, l_miss=-0.4):
+    f = np.float32
+    return integrate_beams(lo, seen, np.array([a[0]]), np.array([a[1]]), np.array([b[0]]), np.array([b[1]]),
+                           np.array([hit]), f(l_hit), f(l_miss), f(-4.0), f(4.0))  # fmt: skip
+
+
 def test_kernel_traces_the_cells_of_a_beam():
     lo = np.zeros((10, 10), dtype=np.float32)
     seen = np.zeros((10, 10), dtype=bool)
-    n = integrate_beams(lo, seen, np.array([0.5]), np.array([0.5]), np.array([5.5]), np.array([0.5]),
-                        np.array([True]), np.float32(0.85), np.float32(-0.4), np.float32(-4), np.float32(4))  # fmt: skip
+    n = _trace(lo, seen, (0.5, 0.5), (5.5, 0.5), True)
     assert n == 6
     np.testing.assert_allclose(lo[0, :5], -0.4)
     assert lo[0, 5] == pytest.approx(0.85)
@@ -108,14 +113,12 @@ def test_kernel_traces_the_cells_of_a_beam():
     # a diagonal beam walks a 4-connected chain from cell to cell
     lo[:] = 0
     seen[:] = False
-    integrate_beams(lo, seen, np.array([0.2]), np.array([0.3]), np.array([7.6]), np.array([4.1]),
-                    np.array([False]), np.float32(0.85), np.float32(-0.4), np.float32(-4), np.float32(4))  # fmt: skip
+    _trace(lo, seen, (0.2, 0.3), (7.6, 4.1), False)
     cells = np.argwhere(seen)
     assert seen[0, 0] and seen[4, 7] and (lo < 0).all(where=seen)
     assert len(cells) == 7 + 4 + 1  # |dx| + |dy| + 1 cells
     # non-finite beams are skipped
-    assert integrate_beams(lo, seen, np.array([np.nan]), np.array([0.0]), np.array([1.0]), np.array([1.0]),
-                           np.array([True]), np.float32(1), np.float32(-1), np.float32(-4), np.float32(4)) == 0  # fmt: skip
+    assert _trace(lo, seen, (np.nan, 0.0), (1.0, 1.0), True) == 0
 
 
 def test_log_odds_are_clamped_and_the_grid_is_percent():

@@ -16,7 +16,7 @@ import json
 import math
 import time
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 from rich.console import Console
@@ -64,7 +64,7 @@ def _json_safe(v):
     return v
 
 
-def _read(log_path: Path, poses: str, max_scans: Optional[int]):
+def _read(log_path: Path, poses: str, max_scans: int | None):
     from toponav.io.logs import read_log
 
     if not log_path.exists():
@@ -95,8 +95,8 @@ def map_cmd(
     ] = "auto",
     max_range: Annotated[float, typer.Option(help="Returns beyond this [m] add no hit.")] = 40.0,
     free_cap: Annotated[float, typer.Option(help="No-return beams clear free space up to this [m].")] = 10.0,
-    max_scans: Annotated[Optional[int], typer.Option(help="Use only the first N scans.")] = None,
-    png: Annotated[Optional[Path], typer.Option(help="Also draw the map with its poses here.")] = None,
+    max_scans: Annotated[int | None, typer.Option(help="Use only the first N scans.")] = None,
+    png: Annotated[Path | None, typer.Option(help="Also draw the map with its poses here.")] = None,
 ) -> None:
     """Build an occupancy grid from a log with its own poses and write it as a ROS map."""
     from toponav.io.ros_map import save_ros_map
@@ -165,20 +165,20 @@ def localize_cmd(
         str, typer.Option(help="TRANS,ROT relative odometry noise added on corrected logs.")
     ] = "0.1,0.1",
     global_init: Annotated[bool, typer.Option("--global", help="Start from a uniform cloud over free space.")] = False,
-    particles: Annotated[
-        Optional[int], typer.Option(help="Particles (default 1000 tracking, 20000 global).")
-    ] = None,
-    plot: Annotated[Optional[Path], typer.Option(help="Write a PNG of the run here.")] = None,
+    particles: Annotated[int | None, typer.Option(help="Particles (default 2000 tracking, 20000 global).")] = None,
+    plot: Annotated[Path | None, typer.Option(help="Write a PNG of the run here.")] = None,
     seed: Annotated[int, typer.Option(help="Seeds the added odometry noise and the filter.")] = 0,
     poses: Annotated[str, typer.Option(help="Reader: auto | corrected | raw.")] = "auto",
-    init_pose: Annotated[
-        Optional[str], typer.Option(help="X,Y,THETA start for a raw log without --global.")
-    ] = None,
-    beam_model: Annotated[str, typer.Option(help="product | amcl.")] = "product",
+    init_pose: Annotated[str | None, typer.Option(help="X,Y,THETA start for a raw log without --global.")] = None,
+    beam_model: Annotated[str, typer.Option(help="auto (product tracking, amcl global) | product | amcl.")] = "auto",
     temperature: Annotated[
-        Optional[float], typer.Option(help="Product model temperature (default 10 tracking, 30 otherwise).")
+        float | None, typer.Option(help="Product model temperature (default 10 tracking, 30 otherwise).")
     ] = None,
-    max_scans: Annotated[Optional[int], typer.Option(help="Use only the first N scans.")] = None,
+    reference_log: Annotated[
+        Path | None,
+        typer.Option(help="Corrected log of the same run: score the estimates against it where time stamps match."),
+    ] = None,
+    max_scans: Annotated[int | None, typer.Option(help="Use only the first N scans.")] = None,
 ) -> None:
     """Run MCL over a log on a map; exit 1 when the run diverged (or, on a raw log, never converged)."""
     from toponav.core.fileio import atomic_write_text
@@ -186,11 +186,19 @@ def localize_cmd(
 
     noise = _floats(odom_noise, 2, "--odom-noise")
     start = None if init_pose is None else _floats(init_pose, 3, "--init-pose")
-    n = particles if particles is not None else (20000 if global_init else 1000)
+    n = particles if particles is not None else (20000 if global_init else 2000)
     if not map_path.exists():
         raise MapFormatError(f"{map_path}: no such map file")
     grid = load_map(map_path)
     log = _read(log_path, poses, max_scans)
+    if reference_log is not None:
+        if not reference_log.exists():
+            raise MapFormatError(f"{reference_log}: no such log file")
+        from toponav.io.logs import read_log
+
+        other = read_log(reference_log, poses="corrected")
+        log = log.with_reference_from(other)
+        console.print(log.report.notes[-1])
     cfg = LogLocalizeConfig(
         particles=n,
         odom_noise=noise,
@@ -213,7 +221,12 @@ def localize_cmd(
     if plot is not None:
         from toponav.viz.logs import plot_localization
 
-        mode = "global" if global_init else f"tracking, odometry noise {noise[0]:g}/{noise[1]:g}"
+        if global_init:
+            mode = "global"
+        elif s["odometry"] == "log":
+            mode = "tracking on the log's own odometry"
+        else:
+            mode = f"tracking, odometry noise {noise[0]:g}/{noise[1]:g}"
         plot_localization(result, grid, plot, title=f"{log.name} on {map_path.name} ({mode}, {n} particles)")
         console.print(f"plot: {plot}")
     raise typer.Exit(1 if s["diverged"] else 0)

@@ -32,10 +32,14 @@ app.add_typer(worlds_app, name="worlds")
 
 
 def _add_subcommands() -> None:
+    from toponav.cli.bench_cmd import bench_app
     from toponav.cli.build_cmd import build_app
+    from toponav.cli.log_cmd import log_app
     from toponav.cli.vision_cmd import vision_app
 
+    app.add_typer(bench_app, name="bench")
     app.add_typer(build_app, name="build")
+    app.add_typer(log_app, name="log")
     app.add_typer(vision_app, name="vision")
 
 

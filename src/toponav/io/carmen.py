@@ -290,9 +290,7 @@ def read_carmen(
 
     scans = new if len(new) else old
     if len(new) and len(old):
-        report.notes.append(
-            f"{len(old)} {old_type} lines skipped: the log also has {new_type}, which carries angles"
-        )
+        report.notes.append(f"{len(old)} {old_type} lines skipped: the log also has {new_type}, which carries angles")
     if len(scans) == 0:
         raise MapFormatError(
             f"{path}: no usable {old_type}/{new_type} scan ({report.lines} lines, "

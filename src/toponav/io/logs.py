@@ -213,20 +213,59 @@ class RobotLog:
 
     def head(self, n: int) -> RobotLog:
         """The first ``n`` scans (an excerpt, e.g. for tests); the odometry stream up to the last one."""
-        n = max(0, int(n))
-        if n >= len(self):
+        return self.subset(0, n)
+
+    def subset(self, start: int, stop: int | None = None) -> RobotLog:
+        """Scans ``start:stop`` and the odometry messages between the first and the last of them."""
+        n = len(self)
+        start = min(max(0, int(start)), n)
+        stop = n if stop is None else min(max(start, int(stop)), n)
+        if start == 0 and stop == n:
             return self
-        t_end = self.t[n - 1] if n else -np.inf
-        keep = self.odom_t <= t_end
+        t0 = self.t[start] if start < stop and start > 0 else -np.inf
+        t1 = self.t[stop - 1] if stop > start else -np.inf
+        keep = (self.odom_t >= t0) & (self.odom_t <= t1)
         return replace(
             self,
-            scans=self.scans[:n],
-            t=self.t[:n],
-            odom=self.odom[:n],
-            reference=None if self.reference is None else self.reference[:n],
+            scans=self.scans[start:stop],
+            t=self.t[start:stop],
+            odom=self.odom[start:stop],
+            reference=None if self.reference is None else self.reference[start:stop],
             odom_t=self.odom_t[keep],
             odom_stream=self.odom_stream[keep],
         )
+
+    def with_reference_from(self, other: RobotLog, tol: float = 1e-3) -> RobotLog:
+        """This log with ``other``'s reference poses attached where the time stamps agree.
+
+        Scans of ``other`` whose time stamp is within ``tol`` [s] of one of
+        this log's give that scan its reference pose; the other scans get NaN.
+        This is how a raw log is scored against a corrected log of the same run
+        (``mit-csail.clf`` holds every scan of the corrected ``csail.log``).
+
+        Raises
+        ------
+        MapFormatError
+            ``other`` has no reference poses, or no time stamp matches.
+        """
+        if other.reference is None:
+            raise MapFormatError(f"{other.report.path}: has no reference poses to attach")
+        ref = np.full((len(self), 3), np.nan)
+        order = np.argsort(self.t, kind="stable")
+        ts = self.t[order]
+        pos = np.clip(np.searchsorted(ts, other.t), 1, max(len(ts) - 1, 1))
+        matched = 0
+        for j, (p, tj) in enumerate(zip(pos, other.t)):
+            cands = [c for c in (p - 1, p) if 0 <= c < len(ts)]
+            c = min(cands, key=lambda c: abs(ts[c] - tj))
+            if abs(ts[c] - tj) <= tol:
+                ref[order[c]] = other.reference[j]
+                matched += 1
+        if matched == 0:
+            raise MapFormatError(f"{other.report.path}: no time stamp matches {self.report.path} within {tol} s")
+        report = replace(self.report, notes=[*self.report.notes,
+                         f"reference poses of {matched} scans from {Path(other.report.path).name}"])  # fmt: skip
+        return replace(self, reference=ref, report=report)
 
     def observations(self) -> Iterator[Observation]:
         """The scans as :class:`~toponav.core.types.Observation` (``odom`` = ``T_odom_base``)."""

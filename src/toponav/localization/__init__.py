@@ -1,5 +1,13 @@
 """Localization: particle filters and the models they are built from."""
 
+from toponav.localization.log_localize import (
+    LogLocalization,
+    LogLocalizeConfig,
+    ProductFieldConfig,
+    ProductFieldModel,
+    ScanFit,
+    localize_log,
+)
 from toponav.localization.mcl import MCLConfig, MonteCarloLocalizer
 from toponav.localization.motion import motion_noise_std, odometry_delta, sample_motion_model_odometry
 from toponav.localization.resampling import effective_sample_size, systematic_resample
@@ -13,6 +21,12 @@ from toponav.localization.sensor_models import (
 )
 
 __all__ = [
+    "LogLocalization",
+    "LogLocalizeConfig",
+    "ProductFieldConfig",
+    "ProductFieldModel",
+    "ScanFit",
+    "localize_log",
     "SENSOR_MODELS",
     "LikelihoodFieldConfig",
     "LikelihoodFieldModel",

@@ -18,11 +18,19 @@ Two kinds of logs:
   end points within 2 cells of an occupied cell) and, with global
   initialisation, the log time until the filter has converged: the first
   scan from which the running median (over ``fit_window`` scans) of the fit
-  stays at or above ``fit_threshold`` to the end of the log.
+  stays at or above ``fit_threshold`` to the end of the log. A raw log can
+  also be scored against a corrected log of the same run
+  (:meth:`toponav.io.logs.RobotLog.with_reference_from`): the reference then
+  has gaps, the log's own odometry drives the filter and the scans with a
+  reference pose are scored.
 
 The filter is :class:`~toponav.localization.mcl.MonteCarloLocalizer`;
 :func:`default_mcl_config` derives its odometry noise from the noise that
-was added, with margins for the reference poses' own errors.
+was added, with margins for the reference poses' own errors. For tracking,
+its AMCL beam model is replaced by :class:`ProductFieldModel` (through the
+filter's ``sensor_model`` argument): AMCL's ``1 + sum pz**3`` leaves
+along-corridor errors of 10 % odometry noise uncorrected (see
+``docs/real-data.md``).
 """
 
 from __future__ import annotations
@@ -44,6 +52,7 @@ from toponav.maps.distance import LikelihoodField
 from toponav.maps.grid import OccupancyGrid
 
 BEAM_MODELS = ("product", "amcl")
+BEAM_MODEL_CHOICES = ("auto", *BEAM_MODELS)
 # Product-model temperatures: tracking a corrected log, and everything else.
 TRACKING_TEMPERATURE = 10.0
 GLOBAL_TEMPERATURE = 30.0
@@ -108,6 +117,19 @@ class ProductFieldConfig:
         mean fit per beam), with a floor that caps how much one scan can
         favour a particle over another (at ``1 + M``) and so keeps competing
         hypotheses alive during global localization.
+    min_explained, doubt_factor
+        A scan that even the best particle explains this badly is weighed
+        with a temperature ``doubt_factor`` times higher: its mean ``log pz``
+        is below that of a scan with ``min_explained`` of its beams on an
+        obstacle and the rest unexplained. Such scans see what the map does
+        not hold (a crowd, a door closed since); weighed in full they scatter
+        the cloud onto whatever spurious match scores best, while ignoring
+        them would also ignore the scans that could pull a drifted cloud
+        back. ``min_explained = 0`` weighs every scan in full.
+    max_range
+        Returns beyond this range [m] are not used: at 0.5 - 1 deg per beam
+        their end points spread over decimetres, and what they hit through a
+        window is rarely in a map built with a range cap (40 m by default).
     """
 
     max_beams: int = 90
@@ -117,21 +139,28 @@ class ProductFieldConfig:
     max_dist: float = 2.0
     temperature: float = 10.0
     floor: bool = False
+    min_explained: float = 0.0
+    doubt_factor: float = 10.0
+    max_range: float = 30.0
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.min_explained < 1.0:
+            raise ConfigError(f"min_explained must be in [0, 1), got {self.min_explained!r}")
         if int(self.max_beams) != self.max_beams or self.max_beams < 1:
             raise ConfigError(f"max_beams must be an integer >= 1, got {self.max_beams!r}")
         if not (self.z_hit >= 0.0 and self.z_rand > 0.0):
             raise ConfigError(f"need z_hit >= 0 and z_rand > 0, got {self.z_hit!r}, {self.z_rand!r}")
-        for name in ("sigma_hit", "max_dist", "temperature"):
+        for name in ("sigma_hit", "max_dist", "temperature", "max_range", "doubt_factor"):
             v = getattr(self, name)
             if not (v > 0.0 and math.isfinite(v)):
                 raise ConfigError(f"{name} must be a positive number, got {v!r}")
 
     @classmethod
-    def from_mcl(cls, mcl: MCLConfig, temperature: float, floor: bool = False) -> ProductFieldConfig:
-        """The sensor fields of ``mcl`` with ``temperature`` and ``floor``."""
-        return cls(mcl.max_beams, mcl.z_hit, mcl.z_rand, mcl.sigma_hit, mcl.max_dist, temperature, floor)
+    def from_mcl(
+        cls, mcl: MCLConfig, temperature: float, floor: bool = False, min_explained: float = 0.0
+    ) -> ProductFieldConfig:
+        """The sensor fields of ``mcl`` with ``temperature``, ``floor`` and ``min_explained``."""
+        return cls(mcl.max_beams, mcl.z_hit, mcl.z_rand, mcl.sigma_hit, mcl.max_dist, temperature, floor, min_explained)
 
 
 @SENSOR_MODELS.register("likelihood_field_product")
@@ -162,14 +191,21 @@ class ProductFieldModel:
     def __init__(self, field: LikelihoodField, config: ProductFieldConfig | None = None) -> None:
         config = config or ProductFieldConfig()
         if abs(field.max_dist - config.max_dist) > 1e-12:
-            raise ConfigError(
-                f"likelihood field max_dist {field.max_dist} != model max_dist {config.max_dist}"
-            )
+            raise ConfigError(f"likelihood field max_dist {field.max_dist} != model max_dist {config.max_dist}")
         if field.geometry.rotated:
             raise ConfigError("the product field model needs an axis-aligned grid (origin yaw 0)")
         self.field = field
         self.config = config
         self._tables: dict[float, tuple[np.ndarray, float]] = {}
+        self.n_scored = 0
+        self.n_gated = 0
+
+    def gate(self, range_max: float) -> float:
+        """Mean ``log pz`` per beam below which a scan is not weighed (see ``min_explained``)."""
+        c = self.config
+        hit = math.log(c.z_hit + c.z_rand / range_max)
+        miss = math.log(c.z_hit * math.exp(-(c.max_dist**2) / (2.0 * c.sigma_hit**2)) + c.z_rand / range_max)
+        return c.min_explained * hit + (1.0 - c.min_explained) * miss
 
     def _table(self, range_max: float) -> tuple[np.ndarray, float]:
         key = float(range_max)
@@ -186,11 +222,11 @@ class ProductFieldModel:
 
     def endpoints(self, scan: LaserScan) -> np.ndarray:
         """End points ``(M, 2)`` [m] in ``base_link`` of the beams the model uses."""
-        return scan_endpoints_base(scan, self.config.max_beams)
+        e = scan_endpoints_base(scan, self.config.max_beams)
+        o = np.asarray(scan.T_base_laser, dtype=np.float64)[:2]
+        return e[np.hypot(e[:, 0] - o[0], e[:, 1] - o[1]) <= self.config.max_range]
 
-    def log_likelihood(
-        self, particles, scan: LaserScan, endpoints_base: np.ndarray | None = None
-    ) -> np.ndarray:
+    def log_likelihood(self, particles, scan: LaserScan, endpoints_base: np.ndarray | None = None) -> np.ndarray:
         """``(N,)`` summed ``log pz`` of each particle (untempered)."""
         p = np.ascontiguousarray(particles, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 3:
@@ -210,10 +246,16 @@ class ProductFieldModel:
         """``(N,)`` scores: relative in ``(0, 1]``, or ``1 + M exp(L / T)`` with ``floor``."""
         e = self.endpoints(scan) if endpoints_base is None else np.asarray(endpoints_base, dtype=np.float64)
         L = self.log_likelihood(particles, scan, e)
+        self.n_scored += 1
+        m = max(e.shape[0], 1)
+        T = self.config.temperature
+        if self.config.min_explained > 0.0 and float(L.max()) / m < self.gate(scan.range_max):
+            self.n_gated += 1
+            T = T * self.config.doubt_factor
         if self.config.floor:
-            s = 1.0 + e.shape[0] * np.exp(L / self.config.temperature)
+            s = 1.0 + e.shape[0] * np.exp(L / T)
         else:
-            s = np.exp((L - L.max()) / self.config.temperature)
+            s = np.exp((L - L.max()) / T)
         if out is not None:
             out[:] = s
             return out
@@ -257,9 +299,7 @@ class ScanFit:
         d = self.field.distance_at(pts)
         return float(np.count_nonzero(d <= self._tol) / pts.shape[0])
 
-    def best_nearby(
-        self, pose, scan: LaserScan, radius: float = 0.3, angle: float = 0.06, steps: int = 7
-    ) -> float:
+    def best_nearby(self, pose, scan: LaserScan, radius: float = 0.3, angle: float = 0.06, steps: int = 7) -> float:
         """Largest fit over a lattice of ``steps**3`` poses within ``radius`` [m], ``angle`` [rad].
 
         This is the fit the map allows near the estimate: when it stays below
@@ -309,21 +349,27 @@ class LogLocalizeConfig:
     mcl
         Filter parameters; None derives them with :func:`default_mcl_config`.
     beam_model
-        ``"product"`` (:class:`ProductFieldModel`, the default) or ``"amcl"``
-        (the filter's own AMCL likelihood field, ``1 + sum pz**3``).
+        ``"product"`` (:class:`ProductFieldModel`), ``"amcl"`` (the filter's
+        own AMCL likelihood field, ``1 + sum pz**3``, with augmented-MCL
+        recovery for global initialisation) or ``"auto"``: ``product`` when
+        tracking, ``amcl`` for global initialisation. On the Wean logs the
+        sharp product model commits to one of the look-alike places along
+        the corridor (doors every few metres) within the first scans and, with
+        recovery off, cannot leave it; AMCL's flatter model plus recovery ends
+        at the same place from every seed (see ``docs/real-data.md``).
     temperature
         Of the product model; None: :data:`TRACKING_TEMPERATURE` when tracking
         from a reference pose, :data:`GLOBAL_TEMPERATURE` otherwise (raw
         odometry and global search meet unmodelled people and doors, and a
         sharper posterior then locks onto a slightly wrong pose).
     floor
-        Of the product model (:class:`ProductFieldConfig`); None: on for
-        global initialisation (with augmented-MCL recovery), off otherwise.
+        Of the product model (:class:`ProductFieldConfig`); None: on exactly
+        when the filter runs recovery (which needs absolute scores).
     max_scans
         Use only the first scans (an excerpt).
     """
 
-    particles: int = 1000
+    particles: int = 2000
     odom_noise: tuple[float, float] = (0.1, 0.1)
     global_init: bool = False
     init_pose: tuple[float, float, float] | None = None
@@ -335,7 +381,7 @@ class LogLocalizeConfig:
     attainable_search: bool = True
     attainable_tol: float = 0.05
     mcl: MCLConfig | None = None
-    beam_model: str = "product"
+    beam_model: str = "auto"
     temperature: float | None = None
     floor: bool | None = None
     max_scans: int | None = None
@@ -361,15 +407,19 @@ class LogLocalizeConfig:
             raise ConfigError(f"max_scans must be >= 1, got {self.max_scans!r}")
         if self.mcl is not None and not isinstance(self.mcl, MCLConfig):
             raise ConfigError("mcl must be an MCLConfig")
-        if self.beam_model not in BEAM_MODELS:
-            raise ConfigError(f"beam_model must be one of {', '.join(BEAM_MODELS)}, got {self.beam_model!r}")
+        if self.beam_model not in BEAM_MODEL_CHOICES:
+            raise ConfigError(f"beam_model must be one of {', '.join(BEAM_MODEL_CHOICES)}, got {self.beam_model!r}")
         if self.temperature is not None and not (self.temperature > 0.0 and math.isfinite(self.temperature)):
             raise ConfigError(f"temperature must be a positive number, got {self.temperature!r}")
-        floor = self.global_init if self.floor is None else self.floor
-        if self.beam_model == "product" and not floor and self.mcl is not None and self.mcl.recovery:
-            raise ConfigError(
-                "the product beam model without floor gives relative scores: turn MCL recovery off"
-            )
+        if self.resolved_beam_model() == "product" and self.mcl is not None and self.mcl.recovery:
+            if self.floor is False:
+                raise ConfigError("the product beam model without floor gives relative scores: turn MCL recovery off")
+
+    def resolved_beam_model(self) -> str:
+        """``beam_model`` with ``"auto"`` resolved: ``product`` tracking, ``amcl`` global."""
+        if self.beam_model != "auto":
+            return self.beam_model
+        return "amcl" if self.global_init else "product"
 
 
 def default_mcl_config(
@@ -378,6 +428,7 @@ def default_mcl_config(
     global_init: bool = False,
     beam_model: str = "product",
     resolution: float = 0.05,
+    every_scan: bool | None = None,
     **overrides,
 ) -> MCLConfig:
     """Filter parameters for log runs.
@@ -387,13 +438,15 @@ def default_mcl_config(
     small cross terms (``alpha2 = alpha4 = 0.0005``) for the reference
     poses' own errors. ``odom_noise=None`` means a raw log's own odometry,
     whose noise is unknown: ``alphas = (0.1, 0.01, 0.1, 0.01)`` (about 30 %
-    of each motion component, 0.1 rad of heading per metre). Every scan is
-    weighed (``update_min_d = update_min_a = 0``: the corrected logs keep one
-    scan per 0.1 - 1 m of travel). With the ``product`` beam model the
-    sensor model is sharp (``sigma_hit`` the larger of 5 cm and the map
-    ``resolution``, ``z_hit`` 0.95); with ``amcl`` the AMCL defaults hold.
-    Augmented-MCL recovery is on for global initialisation only (where the
-    product model runs with its ``floor``, whose scores recovery can read).
+    of each motion component, 0.1 rad of heading per metre). With
+    ``every_scan`` (default: for the corrected logs, which keep one scan per
+    0.1 - 1 m of travel) every scan is weighed (``update_min_d =
+    update_min_a = 0``); otherwise AMCL's 0.25 m / 0.2 rad hold, so that a
+    robot standing still (the raw logs scan at 5 Hz) does not weigh the same
+    view over and over and deplete its particles. With the ``product`` beam
+    model the sensor model is sharp (``sigma_hit`` the larger of 5 cm and
+    the map ``resolution``, ``z_hit`` 0.95) and uses up to 180 beams; with
+    ``amcl`` the AMCL defaults hold (90 beams). Augmented-MCL recovery is on for global initialisation only.
     """
     if beam_model not in BEAM_MODELS:
         raise ConfigError(f"beam_model must be one of {', '.join(BEAM_MODELS)}, got {beam_model!r}")
@@ -402,16 +455,18 @@ def default_mcl_config(
     else:
         s_t, s_r = (float(v) for v in odom_noise)
         alphas = (max(s_r**2, 0.01), 0.0005, max(s_t**2, 0.01), 0.0005)
+    if every_scan is None:
+        every_scan = odom_noise is not None
     kw: dict = dict(
         particles=int(particles),
         alphas=alphas,
         max_beams=90,
-        update_min_d=0.0,
-        update_min_a=0.0,
         resample_ess_ratio=0.5,
     )
+    if every_scan:
+        kw.update(update_min_d=0.0, update_min_a=0.0)
     if beam_model == "product":
-        kw.update(sigma_hit=max(0.05, float(resolution)), z_hit=0.95, z_rand=0.05)
+        kw.update(max_beams=180, sigma_hit=max(0.05, float(resolution)), z_hit=0.95, z_rand=0.05)
     if not global_init:
         kw.update(recovery_alpha_slow=0.0, recovery_alpha_fast=0.0)
     kw.update(overrides)
@@ -472,7 +527,7 @@ class LogLocalization:
             }
             if self.attainable is not None and np.isfinite(self.attainable[i]):
                 r["attainable_fit"] = float(self.attainable[i])
-            if self.reference is not None:
+            if self.reference is not None and np.all(np.isfinite(self.reference[i])):
                 r["reference"] = [float(v) for v in self.reference[i]]
                 r["error_m"] = float(self.error_m[i])
                 r["error_rad"] = float(self.error_rad[i])
@@ -570,36 +625,47 @@ def localize_log(
     ss = np.random.SeedSequence(seed)
     rng_odom, rng_filter = (np.random.default_rng(s) for s in ss.spawn(2))
     ref = log.reference
-    if ref is not None:
+    # A reference with gaps (attached from another log) scores a run on the log's own odometry.
+    partial = ref is not None and not bool(np.all(np.isfinite(ref)))
+    if ref is not None and not partial:
         odom = noisy_odometry(ref, config.odom_noise[0], config.odom_noise[1], rng_odom)
         noise = tuple(config.odom_noise)
     else:
+        if partial and not config.global_init and config.init_pose is None:
+            # Start at the first scan with a reference pose.
+            log = log.subset(int(np.flatnonzero(np.all(np.isfinite(ref), axis=1))[0]))
+            ref = log.reference
+            n = len(log)
         odom = np.asarray(log.odom, dtype=np.float64)
         noise = (0.0, 0.0)
-        if not config.global_init and config.init_pose is None:
+        if not config.global_init and config.init_pose is None and ref is None:
             raise ConfigError(
-                "this log has no reference pose to start from: "
-                "use global initialisation or give an initial pose"
+                "this log has no reference pose to start from: use global initialisation or give an initial pose"
             )
+    own_odometry = ref is None or partial
+    beam_model = config.resolved_beam_model()
     mcl_cfg = config.mcl or default_mcl_config(
         config.particles,
-        noise if ref is not None else None,
+        None if own_odometry else noise,
         config.global_init,
-        config.beam_model,
+        beam_model,
         grid.resolution,
     )
-    mcl = MonteCarloLocalizer(grid, mcl_cfg, rng_filter)
     temperature = config.temperature
     if temperature is None:
-        tracking = ref is not None and not config.global_init
+        tracking = not own_odometry and not config.global_init
         temperature = TRACKING_TEMPERATURE if tracking else GLOBAL_TEMPERATURE
-    floor = config.global_init if config.floor is None else config.floor
-    if config.beam_model == "product":
+    floor = mcl_cfg.recovery if config.floor is None else config.floor
+    make_model = None
+    if beam_model == "product":
         if mcl_cfg.recovery and not floor:
             raise ConfigError("the product beam model without floor gives relative scores: turn recovery off")
-        # The filter reads its sensor model through this attribute only.
         model_cfg = ProductFieldConfig.from_mcl(mcl_cfg, temperature, floor)
-        mcl.sensor_model = ProductFieldModel(mcl.field, model_cfg)
+
+        def make_model(field):
+            return ProductFieldModel(field, model_cfg)
+
+    mcl = MonteCarloLocalizer(grid, mcl_cfg, rng_filter, sensor_model=make_model)
     fitter = ScanFit(grid, config.fit_radius_cells, mcl.field)
 
     if config.global_init:
@@ -653,10 +719,13 @@ def localize_log(
         "updates": int(updated.sum()),
         "particles": int(mcl_cfg.particles),
         "global": bool(config.global_init),
-        "beam_model": config.beam_model,
-        "temperature": float(temperature) if config.beam_model == "product" else None,
-        "floor": bool(floor) if config.beam_model == "product" else None,
+        "beam_model": beam_model,
+        "temperature": float(temperature) if beam_model == "product" else None,
+        "floor": bool(floor) if beam_model == "product" else None,
+        "scans_not_weighed": int(getattr(mcl.sensor_model, "n_gated", 0)),
         "odom_noise": list(noise),
+        "odometry": "log" if own_odometry else "synthetic (reference + noise)",
+        "reference_scans": 0 if ref is None else int(np.count_nonzero(np.all(np.isfinite(ref), axis=1))),
         "seed": int(seed),
         "time_per_update_ms": float(ms[updated].mean()) if updated.any() else None,
         "time_per_scan_ms": float(ms.mean()),

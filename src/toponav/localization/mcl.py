@@ -37,6 +37,7 @@ variance, and freshly injected particles have not been weighed yet.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -173,14 +174,24 @@ class MonteCarloLocalizer:
     or :meth:`init_global` initialises globally.
     """
 
-    def __init__(self, grid: OccupancyGrid, config: MCLConfig, rng: np.random.Generator) -> None:
+    def __init__(
+        self,
+        grid: OccupancyGrid,
+        config: MCLConfig,
+        rng: np.random.Generator,
+        sensor_model: Callable[[LikelihoodField], object] | None = None,
+    ) -> None:
         if not isinstance(config, MCLConfig):
             raise ConfigError(f"config must be an MCLConfig, got {type(config).__name__}")
         self.grid = grid
         self.config = config
         self.rng = rng
         self.field = LikelihoodField(grid, config.max_dist)
-        self.sensor_model = LikelihoodFieldModel(self.field, config.sensor())
+        # A sensor model offers endpoints(scan) and score(particles, scan, endpoints), like
+        # LikelihoodFieldModel (the default); ``sensor_model`` builds another one on this map's field.
+        self.sensor_model = (
+            LikelihoodFieldModel(self.field, config.sensor()) if sensor_model is None else sensor_model(self.field)
+        )
         self._free_idx = np.flatnonzero(grid.free.ravel())
         n = config.particles
         self._particles = np.zeros((n, 3), dtype=np.float64)

@@ -37,7 +37,7 @@ SENSOR_MODELS: Registry = Registry("sensor model")
 
 # From this many beam evaluations (particles x beams) on, the kernel threads
 # over particles; below, thread start-up costs more than it saves.
-PARALLEL_MIN_EVALS = 60_000
+PARALLEL_MIN_EVALS = 500_000
 
 
 @dataclass(frozen=True)
@@ -133,13 +133,15 @@ class LikelihoodFieldModel:
         self._tables: dict[float, tuple[np.ndarray, float]] = {}
 
     def _table(self, range_max: float) -> tuple[np.ndarray, float]:
+        """``(rows * cols + 1,)`` float32 table of ``pz**3`` in C order, then the off-grid value; that value."""
         key = float(range_max)
         if key not in self._tables:
             if not (key > 0.0 and np.isfinite(key)):
                 raise ConfigError(f"scan range_max must be a positive number, got {range_max!r}")
             c = self.config
-            off = (c.z_hit * np.exp(-(c.max_dist**2) / (2.0 * c.sigma_hit**2)) + c.z_rand / key) ** 3
-            self._tables[key] = (beam_table(self.field, c, key), float(np.float32(off)))
+            off = np.float32((c.z_hit * np.exp(-(c.max_dist**2) / (2.0 * c.sigma_hit**2)) + c.z_rand / key) ** 3)
+            flat = np.append(beam_table(self.field, c, key).ravel(), off).astype(np.float32)
+            self._tables[key] = (flat, float(off))
         return self._tables[key]
 
     def endpoints(self, scan: LaserScan) -> np.ndarray:
@@ -181,7 +183,7 @@ class LikelihoodFieldModel:
         e = self.endpoints(scan) if endpoints_base is None else np.asarray(endpoints_base, dtype=np.float64)
         ex = np.ascontiguousarray(e[:, 0])
         ey = np.ascontiguousarray(e[:, 1])
-        table, off = self._table(scan.range_max)
+        flat, _ = self._table(scan.range_max)
         if out is None:
             out = np.empty(p.shape[0], dtype=np.float64)
         if parallel is None:
@@ -189,4 +191,5 @@ class LikelihoodFieldModel:
         kernel = likelihood_field_parallel if parallel else likelihood_field_serial
         g = self.field.geometry
         ox, oy, oyaw = g.origin
-        return kernel(p, ex, ey, table, ox, oy, oyaw, 1.0 / g.resolution, off, out)
+        rows, cols = g.shape
+        return kernel(p, ex, ey, flat, rows, cols, ox, oy, oyaw, 1.0 / g.resolution, out)

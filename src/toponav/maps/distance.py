@@ -22,7 +22,7 @@ import numpy as np
 from scipy import ndimage
 
 from toponav.core.errors import ConfigError
-from toponav.maps._distance_kernels import exact_from_float32
+from toponav.maps._distance_kernels import clipped_sq_distance, exact_from_float32, lookup_f32
 from toponav.maps.grid import GridGeometry, OccupancyGrid
 
 # Below this distance [cells] the rounded squared float32 distance is
@@ -30,6 +30,13 @@ from toponav.maps.grid import GridGeometry, OccupancyGrid
 # of at most 2 * 2048 * 2**-14 = 0.25 on d**2 (and OpenCV's d**2 itself is an
 # exact float32 integer below 2**24).
 _EXACT_CELLS = 2048.0
+
+# Up to this clip radius [cells] the likelihood field uses the clipped
+# transform of ``clipped_sq_distance`` (exact, small integers throughout):
+# about three times faster than OpenCV's exact transform on one thread at
+# AMCL's 2 m on 5 cm cells (k = 40). Beyond it (where its table of the
+# k**2 + 2 possible distances grows large), OpenCV's transform.
+_CLIPPED_MAX_CELLS = 256
 
 
 def _check_mask(mask) -> np.ndarray:
@@ -77,6 +84,23 @@ def distance_field(mask, resolution: float) -> np.ndarray:
     return d
 
 
+def _clip_cells(max_dist: float, resolution: float) -> int:
+    """Smallest ``k`` [cells] with ``k * resolution >= max_dist``."""
+    k = max(1, int(np.ceil(max_dist / resolution)))
+    while k * resolution < max_dist:
+        k += 1
+    return k
+
+
+def _clipped_field(occ: np.ndarray, k: int, resolution: float, max_dist: float) -> np.ndarray:
+    """float32 distance [m] to the nearest True cell of ``occ``, clipped at ``max_dist`` (``k`` cells or more)."""
+    d2 = clipped_sq_distance(np.ascontiguousarray(occ), k, np.empty(occ.shape, dtype=np.int32))
+    # Squared distances are integers: one table of the k**2 + 1 exact values, then max_dist.
+    lut = np.minimum(np.sqrt(np.arange(k * k + 2, dtype=np.float64)) * resolution, max_dist)
+    lut[-1] = max_dist
+    return lookup_f32(d2, lut.astype(np.float32), np.empty(occ.shape, dtype=np.float32))
+
+
 class LikelihoodField:
     """Distance from each cell to the nearest occupied cell, clipped at ``max_dist``.
 
@@ -104,7 +128,10 @@ class LikelihoodField:
         self.geometry: GridGeometry = grid.geometry
         self.max_dist = float(max_dist)
         occ = _check_mask(grid.occupied)
-        if occ.any():
+        k = _clip_cells(self.max_dist, grid.resolution)
+        if occ.any() and k <= _CLIPPED_MAX_CELLS:
+            dist = _clipped_field(occ, k, grid.resolution, self.max_dist)
+        elif occ.any():
             # float32 throughout: the correctly rounded cell distance times the
             # resolution is within one float32 ulp of the exact distance.
             d32 = _distance_cells_f32(occ)

@@ -1,8 +1,8 @@
 """Route search over a :class:`~toponav.topology.graph.TopoMap`.
 
 The map is compiled once per (map version, edge cost) into a :class:`CSRGraph`
-(``indptr``, ``indices``, ``weights``) searched by a numba binary-heap Dijkstra
-or A*. The A* heuristic is ``k * |p - p_goal|`` with ``k`` the largest factor
+(``indptr``, ``indices``, ``weights``) searched by a numba Dijkstra or A* (4-ary
+heap). The A* heuristic is ``k * |p - p_goal|`` with ``k`` the largest factor
 for which ``k * |p_u - p_v| <= w(u, v)`` on every arc, so it is admissible and
 consistent for any non-negative edge cost (``k >= 1`` for ``length`` when
 every edge is at least as long as the straight line between its nodes).
@@ -114,7 +114,7 @@ class CSRGraph:
             raise ConfigError("CSR weights must be finite and non-negative")
         self.n = n
         self.m = m
-        self.arc_tail = np.repeat(np.arange(n, dtype=np.int32), np.diff(self.indptr))
+        self.arc_tail = K.arc_tails(self.indptr, np.empty(m, dtype=np.int32))
         if xy is None:
             self.xs = np.zeros(n)
             self.ys = np.zeros(n)
@@ -147,13 +147,7 @@ class CSRGraph:
     def _heuristic_scale(self) -> float:
         if self.m == 0:
             return 0.0
-        d = np.hypot(
-            self.xs[self.arc_tail] - self.xs[self.indices], self.ys[self.arc_tail] - self.ys[self.indices]
-        )
-        pos = d > 0.0
-        if not np.any(pos):
-            return 0.0
-        k = float(np.min(self.weights[pos] / d[pos]))
+        k = float(K.min_weight_per_length(self.indptr, self.indices, self.weights, self.xs, self.ys))
         # A little slack absorbs float rounding in the triangle inequality.
         return k * (1.0 - 1e-9) if np.isfinite(k) else 0.0
 
@@ -192,16 +186,14 @@ class CSRGraph:
             raise ConfigError("sources, targets and weights must have the same length")
         if len(s) and (min(s.min(), t.min()) < 0 or max(s.max(), t.max()) >= n):
             raise ConfigError(f"edge endpoints must lie in [0, {n})")
-        eid = np.arange(len(s), dtype=np.int64)
-        if not directed:
-            s, t = np.concatenate([s, t]), np.concatenate([t, s])
-            w = np.concatenate([w, w])
-            eid = np.concatenate([eid, eid])
-        order = np.argsort(s, kind="stable")
-        counts = np.bincount(s, minlength=n)
-        indptr = np.zeros(n + 1, dtype=np.int64)
-        np.cumsum(counts, out=indptr[1:])
-        return cls(indptr, t[order], w[order], xy, arc_edge=eid[order], ids=ids)
+        m = len(s) if directed else 2 * len(s)
+        indptr = np.empty(n + 1, dtype=np.int64)
+        indices = np.empty(m, dtype=np.int32)
+        arc_w = np.empty(m, dtype=np.float64)
+        arc_edge = np.empty(m, dtype=np.int64)
+        # One O(E) counting sort (a stable sort of the arcs by tail), no temporaries.
+        K.csr_from_edges(int(n), s, t, w, bool(directed), indptr, indices, arc_w, arc_edge)
+        return cls(indptr, indices, arc_w, xy, arc_edge=arc_edge, ids=ids)
 
     @classmethod
     def from_topomap(cls, topomap: TopoMap, cost: str | EdgeCost = "length") -> CSRGraph:

@@ -76,9 +76,10 @@ def plot_localization(
     k = s.get("convergence_scan")
     if has_ref:
         ref = result.reference
-        ax_map.plot(ref[:, 0], ref[:, 1], "-", color="tab:green", lw=1.2, label="reference (corrected)")
+        ok = np.all(np.isfinite(ref), axis=1)
+        ax_map.plot(ref[ok, 0], ref[ok, 1], "-", color="tab:green", lw=1.2, label="reference (corrected)")
         ax_map.plot(est[:, 0], est[:, 1], "-", color="tab:red", lw=0.7, label="MCL estimate")
-        _crop(ax_map, grid, ref[:, :2], margin)
+        _crop(ax_map, grid, ref[ok, :2], margin)
     else:
         k0 = 0 if k is None else int(k)
         if k0 > 0:
@@ -86,17 +87,19 @@ def plot_localization(
                         label="estimate before convergence")  # fmt: skip
         ax_map.plot(est[k0:, 0], est[k0:, 1], "-", color="tab:red", lw=0.8,
                     label="estimate" if k is not None else "estimate (not converged)")  # fmt: skip
-        _crop(ax_map, grid, est[k0:, :2], margin + 5.0)
+        _crop(ax_map, grid, est[:, :2], margin + 2.0)
     ax_map.legend(loc="upper right", fontsize=8)
 
     row = 0
     if has_ref:
         ax_err = fig.add_subplot(gs[0, 1])
-        ax_err.plot(x, 100.0 * result.error_m, "-", color="tab:red", lw=0.7, label="position error")
+        ok = np.isfinite(result.error_m)
+        ax_err.plot(x[ok], 100.0 * result.error_m[ok], "-", color="tab:red", lw=0.7, label="position error")
         ax_err.axhline(5.0, color="0.4", ls="--", lw=0.8, label="5 cm")
         ax_err.axhline(15.0, color="0.4", ls=":", lw=0.8, label="15 cm")
         ax_err.set_ylabel("error [cm]")
-        ax_err.set_ylim(0.0, max(20.0, float(np.nanpercentile(100.0 * result.error_m, 99.5)) * 1.1))
+        if ok.any():
+            ax_err.set_ylim(0.0, max(20.0, float(np.percentile(100.0 * result.error_m[ok], 99.5)) * 1.1))
         med, p95 = s.get("median_error_m"), s.get("p95_error_m")
         if med is not None:
             ax_err.set_title(f"median {100 * med:.1f} cm, p95 {100 * p95:.1f} cm", fontsize=9)

@@ -1,0 +1,202 @@
+"""MCL update time against the PyPI ``amcl`` package (a port of Nav2's AMCL).
+
+Both filters run on the same office map, on the same sequence of odometry
+poses and scans: the robot rocks back and forth around one pose (+-10 cm along its
+heading, +-0.05 rad, a cycle of 20 updates) and each scan (360 beams over 270 degrees, 10 m) is
+cast exactly from the true pose, so the filters track as they would on a
+robot instead of chasing a scan that contradicts the odometry. The initial
+particle distribution (Gaussian, 0.3 m / 0.3 m / 0.1 rad around the true
+pose: ``amcl`` draws its own particles, it has no way to set them), with the
+same particle and beam counts, and both move, weigh and resample on every
+update (toponav with ``update_min_d = update_min_a = 0`` and
+``resample_ess_ratio = 1``; ``amcl`` resamples every update, with
+``min_particles = max_particles``). Note that ``amcl`` offers only Nav2's
+beam model (a raycast per beam), where toponav uses the likelihood field,
+which is what Nav2 configures by default.
+
+The weighting figure is the likelihood-field kernel alone: particles x beams
+evaluations per second.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from toponav.core.types import LaserScan
+from toponav.eval.perf._harness import (
+    Profile,
+    Result,
+    absolute,
+    all_threads,
+    compare,
+    median_time,
+    optional_import,
+    peer_failed,
+    threads,
+)
+from toponav.eval.perf.maps import office_grid
+from toponav.localization.mcl import MCLConfig, MonteCarloLocalizer
+from toponav.maps.grid import OccupancyGrid
+from toponav.maps.raycast import Raycaster
+
+INIT_STD = (0.3, 0.3, 0.1)
+SCAN_BEAMS = 360
+SCAN_RANGE = 10.0
+CYCLE = 20
+
+
+def _true_pose(grid: OccupancyGrid) -> np.ndarray:
+    from toponav.maps.distance import distance_field
+
+    clear = distance_field(grid.blocked, grid.resolution)
+    r, c = np.unravel_index(int(np.argmax(clear)), clear.shape)
+    x, y = grid.geometry.cell_to_world(np.array([r, c]))
+    return np.array([x, y, 0.3])
+
+
+def _trajectory(grid: OccupancyGrid, pose: np.ndarray) -> tuple[np.ndarray, list[LaserScan]]:
+    """``(CYCLE, 3)`` true poses swaying around ``pose`` and the exact scan from each."""
+    k = np.arange(CYCLE)
+    phase = 2.0 * np.pi * k / CYCLE
+    # Forward and back along the heading (a differential drive cannot step sideways).
+    a = 0.1 * np.sin(phase)
+    th = pose[2] + 0.05 * np.sin(2 * phase)
+    poses = np.column_stack([pose[0] + a * np.cos(th), pose[1] + a * np.sin(th), th])
+    angles = np.linspace(-0.75 * np.pi, 0.75 * np.pi, SCAN_BEAMS)
+    ranges = Raycaster(grid).cast_poses(poses, angles, SCAN_RANGE)
+    return poses, [LaserScan(r, angles, 0.05, SCAN_RANGE) for r in ranges]
+
+
+def _toponav_filter(grid, particles, beams, pose):
+    cfg = MCLConfig(particles=particles, max_beams=beams, update_min_d=0.0, update_min_a=0.0, resample_ess_ratio=1.0)
+    mcl = MonteCarloLocalizer(grid, cfg, np.random.default_rng(2))
+    mcl.init_pose(pose, np.array(INIT_STD))
+    return mcl
+
+
+def _amcl_update_time(amcl, grid: OccupancyGrid, poses, scans, particles: int, beams: int, repeats: int):
+    g = amcl.OccupancyGrid(
+        grid.shape[1], grid.shape[0], grid.resolution, grid.geometry.origin[0], grid.geometry.origin[1]
+    )
+    g.data = grid.data.astype(np.int32).ravel().tolist()
+    motion = amcl.MotionParameters(0.2, 0.2, 0.2, 0.2, 0.2)
+    # Nav2 defaults; its beam model is the only one the package offers.
+    laser = amcl.LaserParameters(0.5, 0.05, 0.05, 0.5, 0.2, 0.1, 0.05, beams)
+    f = amcl.AMCL(particles, particles, 0.001, 0.1, motion, laser, "differential")
+    f.set_map(g)
+    f.set_initial_pose(amcl.Vector3D(*poses[0]), amcl.create_diagonal_covariance(*(s * s for s in INIT_STD)))
+    f.set_laser_pose(amcl.Vector3D(0.0, 0.0, 0.0))
+    msgs = [
+        amcl.create_laser_scan_from_list(np.column_stack([sc.ranges, sc.angles]).tolist(), sc.range_max) for sc in scans
+    ]
+    odom = [amcl.Vector3D(*p) for p in poses]
+    k = [0]
+
+    def step():
+        k[0] += 1
+        i = k[0] % CYCLE
+        f.update(msgs[i], odom[i])
+
+    return median_time(step, repeats)
+
+
+def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> list[Result]:
+    peer = optional_import("amcl")
+    grid = office_grid(profile.office_size, seed=1)
+    map_name = f"{grid.shape[0]}x{grid.shape[1]} office"
+    pose = _true_pose(grid)
+    poses, scans = _trajectory(grid, pose)
+    scan = scans[0]
+    n_all = all_threads()
+    out: list[Result] = []
+    for particles, beams in profile.mcl_sizes:
+        size = f"{particles} particles x {beams} beams"
+        big = particles * beams > 1_000_000
+        repeats = max(3, profile.mcl_repeats // 20) if big else profile.mcl_repeats
+        progress(f"mcl: toponav {size}")
+        mcl = _toponav_filter(grid, particles, beams, poses[0])
+        mcl.update(poses[0], scans[0])
+        k = [0]
+
+        def step(mcl=mcl, k=k):
+            k[0] += 1
+            i = k[0] % CYCLE
+            mcl.update(poses[i], scans[i])
+
+        with threads(1):
+            t_one = median_time(step, repeats, warmup=2)
+        with threads(n_all):
+            t_all = median_time(step, repeats, warmup=2)
+        # Weighting alone, on the cloud the updates left.
+        model = mcl.sensor_model
+        ends = model.endpoints(scan)
+        parts = np.array(mcl.particles)
+        buf = np.empty(parts.shape[0])
+        evals = parts.shape[0] * ends.shape[0]
+        with threads(1):
+            t_w1 = median_time(lambda: model.score(parts, scan, ends, out=buf, parallel=False), repeats)
+        with threads(n_all):
+            t_wn = median_time(lambda: model.score(parts, scan, ends, out=buf, parallel=n_all > 1), repeats)
+        t_peer = None
+        note = ""
+        if peer is not None and particles <= profile.amcl_max_particles:
+            progress(f"mcl: amcl {size}")
+            try:
+                t_peer = _amcl_update_time(peer, grid, poses, scans, particles, beams, 3 if big else repeats)
+                note = "amcl: Nav2 beam model, resampling every update"
+            except Exception as exc:
+                note = peer_failed(exc)
+        elif peer is not None:
+            note = f"amcl not run at this size in the {profile.name} profile"
+        err = float(np.hypot(*(mcl.estimate()[:2] - poses[k[0] % CYCLE][:2])))
+        track = f"toponav estimate {err * 100:.0f} cm from the truth"
+        note = f"{note}; {track}" if note else track
+        ms1 = t_one * 1e3
+        out.append(
+            compare(
+                f"MCL update {size}, {map_name}, 1 thread",
+                "ms",
+                ms1,
+                "amcl",
+                None if t_peer is None else t_peer * 1e3,
+                higher_is_better=False,
+                min_speedup=20.0,
+                note=note,
+            )
+        )
+        out.append(
+            compare(
+                f"MCL update {size}, {map_name}, {n_all} threads",
+                "ms",
+                t_all * 1e3,
+                "amcl (1 thread)",
+                None if t_peer is None else t_peer * 1e3,
+                higher_is_better=False,
+                note=note,
+            )
+        )
+        if (particles, beams) == (2000, 60):
+            out.append(absolute(f"MCL update {size}, 1 thread", "ms", ms1, "<= 1 ms", ms1 <= 1.0))
+        rate1 = evals / t_w1 / 1e6
+        out.append(
+            absolute(
+                f"likelihood-field weighting {size}, 1 thread",
+                "M evals/s",
+                rate1,
+                ">= 150 M/s per core",
+                rate1 >= 150.0,
+            )
+        )
+        rate_n = evals / t_wn / 1e6
+        # No goal here: on a shared machine the threaded figure measures the other load too.
+        out.append(
+            Result(
+                f"likelihood-field weighting {size}, {n_all} threads",
+                "M evals/s",
+                rate_n,
+                note=f"{rate_n / n_all:.0f} M/s per thread",
+            )
+        )
+    return out
