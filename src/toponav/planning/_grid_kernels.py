@@ -27,6 +27,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from toponav.planning._heap import heap_pop, heap_push
+
 SQRT2 = np.sqrt(2.0)
 HALF_SQRT2 = 0.5 * np.sqrt(2.0)
 OCTILE_K = np.sqrt(2.0) - 1.0
@@ -41,59 +43,6 @@ def _octile(dr, dc, scale):
 
 
 @njit(cache=True, inline="always")
-def _push(hk, hv, size, key, val):
-    j = size
-    while j > 0:
-        p = (j - 1) >> 2
-        if hk[p] <= key:
-            break
-        hk[j] = hk[p]
-        hv[j] = hv[p]
-        j = p
-    hk[j] = key
-    hv[j] = val
-
-
-@njit(cache=True, inline="always")
-def _pop(hk, hv, size):
-    """Remove the top of a heap of ``size`` entries (read ``hv[0]`` first)."""
-    size -= 1
-    lk = hk[size]
-    lv = hv[size]
-    i = 0
-    while True:
-        c = 4 * i + 1
-        if c >= size:
-            break
-        if c + 3 < size:
-            # A tournament of independent compares: branch-free selects, unlike a scan.
-            k0 = hk[c]
-            k1 = hk[c + 1]
-            k2 = hk[c + 2]
-            k3 = hk[c + 3]
-            ma = c + 1 if k1 < k0 else c
-            ka = min(k0, k1)
-            mb = c + 3 if k3 < k2 else c + 2
-            kb = min(k2, k3)
-            m = mb if kb < ka else ma
-            mk = min(ka, kb)
-        else:
-            m = c
-            mk = hk[c]
-            for q in range(c + 1, size):
-                if hk[q] < mk:
-                    mk = hk[q]
-                    m = q
-        if mk >= lk:
-            break
-        hk[i] = mk
-        hv[i] = hv[m]
-        i = m
-    hk[i] = lk
-    hv[i] = lv
-
-
-@njit(cache=True, inline="always")
 def _relax(v, cv, w, u, gu, cu, dr, dc, scale, g, touched, nt, hk, hv, size):
     if cv == np.inf:
         return size, nt
@@ -105,8 +54,7 @@ def _relax(v, cv, w, u, gu, cu, dr, dc, scale, g, touched, nt, hk, hv, size):
         touched[nt] = v
         nt += 1
     g[v] = nd
-    _push(hk, hv, size, nd + _octile(dr, dc, scale), v)
-    return size + 1, nt
+    return heap_push(hk, hv, size, nd + _octile(dr, dc, scale), v), nt
 
 
 @njit(cache=True)
@@ -203,8 +151,7 @@ def astar_flat(cost, rows, cols, start, goal, hmin, corner_cutting, g, closed, t
     found = False
     while size > 0:
         u = hv[0]
-        _pop(hk, hv, size)
-        size -= 1
+        size = heap_pop(hk, hv, size)
         gu = g[u]
         ur = u // P
         uc = u - ur * P
@@ -266,8 +213,7 @@ def astar_flat(cost, rows, cols, start, goal, hmin, corner_cutting, g, closed, t
                 touched[nt] = v
                 nt += 1
             g[v] = nd
-            _push(hk, hv, size, nd + _octile(dr, dc, scale), v)
-            size += 1
+            size = heap_push(hk, hv, size, nd + _octile(dr, dc, scale), v)
     if found:
         out = _trace(cost, g, rows, cols, start, goal, corner_cutting)
     else:
