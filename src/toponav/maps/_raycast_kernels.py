@@ -17,6 +17,22 @@ from numba import njit, prange
 
 # Finite stand-in for "never crosses": fastmath-safe, unlike inf.
 _FAR = 1.0e300
+
+
+@njit(cache=True, inline="always")
+def dda_axis(p0, d, i):
+    """One axis of the Amanatides-Woo traversal: ``(step, t_max, t_delta)``.
+
+    ``p0`` is the start coordinate in cells, ``d`` the direction component and
+    ``i`` the start cell; ``t_max`` is the ray parameter of the first boundary
+    crossing on this axis and ``t_delta`` that between crossings (``_FAR`` on an
+    axis the ray does not move along).
+    """
+    if d > 0.0:
+        return 1, (i + 1 - p0) / d, 1.0 / d
+    if d < 0.0:
+        return -1, (i - p0) / d, -1.0 / d
+    return 0, _FAR, _FAR
 # Crossings closer than this [cells] count as one (a ray through a cell corner).
 _TIE = 1.0e-9
 # nsz/arcp/contract only: no nnan/ninf, so the NaN guard below stays valid.
@@ -75,30 +91,8 @@ def cast_one(solid, x0, y0, dx, dy, max_t):
 
     # Next boundary crossings, measured from the true origin so that
     # entering from outside does not shift the lattice.
-    if dx > 0.0:
-        step_x = 1
-        t_max_x = (ix + 1 - x0) / dx
-        t_dx = 1.0 / dx
-    elif dx < 0.0:
-        step_x = -1
-        t_max_x = (ix - x0) / dx
-        t_dx = -1.0 / dx
-    else:
-        step_x = 0
-        t_max_x = _FAR
-        t_dx = _FAR
-    if dy > 0.0:
-        step_y = 1
-        t_max_y = (iy + 1 - y0) / dy
-        t_dy = 1.0 / dy
-    elif dy < 0.0:
-        step_y = -1
-        t_max_y = (iy - y0) / dy
-        t_dy = -1.0 / dy
-    else:
-        step_y = 0
-        t_max_y = _FAR
-        t_dy = _FAR
+    step_x, t_max_x, t_dx = dda_axis(x0, dx, ix)
+    step_y, t_max_y, t_dy = dda_axis(y0, dy, iy)
 
     t = t_in
     while True:

@@ -18,6 +18,8 @@ import math
 import numpy as np
 from numba import njit
 
+from toponav.maps._raycast_kernels import dda_axis
+
 # -- panel table columns (see toponav.sim.textures) --------------------------------------
 PN_FACE = 0
 PN_ORIGIN = 1  # along-face coordinate [cells] where the panel's s = 0
@@ -83,30 +85,8 @@ def cast_column(solid, x0, y0, dx, dy, max_t):
     iy = int(math.floor(y0))
     if solid[iy, ix]:
         return 0.0, _IN_SOLID, iy, ix
-    if dx > 0.0:
-        sx = 1
-        tmx = (ix + 1 - x0) / dx
-        tdx = 1.0 / dx
-    elif dx < 0.0:
-        sx = -1
-        tmx = (ix - x0) / dx
-        tdx = -1.0 / dx
-    else:
-        sx = 0
-        tmx = 1e300
-        tdx = 1e300
-    if dy > 0.0:
-        sy = 1
-        tmy = (iy + 1 - y0) / dy
-        tdy = 1.0 / dy
-    elif dy < 0.0:
-        sy = -1
-        tmy = (iy - y0) / dy
-        tdy = -1.0 / dy
-    else:
-        sy = 0
-        tmy = 1e300
-        tdy = 1e300
+    sx, tmx, tdx = dda_axis(x0, dx, ix)
+    sy, tmy, tdy = dda_axis(y0, dy, iy)
     while True:
         if tmx < tmy:
             t = tmx
