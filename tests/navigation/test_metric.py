@@ -54,3 +54,15 @@ def test_metric_on_each_bundled_world(world):
     assert s["tasks"] >= 20
     assert s["success_rate"] >= 0.95, s
     assert s["collisions"] == 0
+
+
+def test_stuck_watchdog():
+    from toponav.navigation.base import StuckWatchdog
+
+    w = StuckWatchdog(timeout_s=2.0)
+    assert not w.stuck(0.0, [0.0, 0.0])
+    assert not w.stuck(1.9, [0.1, 0.0])  # within 0.25 m: the clock keeps running
+    assert w.stuck(2.1, [0.2, 0.0]) and w.reason().startswith("stuck:")
+    assert not w.stuck(2.2, [0.6, 0.0])  # moving on resets it
+    w.reset()
+    assert not w.stuck(10.0, [0.6, 0.0])

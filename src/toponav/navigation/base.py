@@ -125,6 +125,34 @@ class Navigator(abc.ABC):
         return {}
 
 
+class StuckWatchdog:
+    """Notices a deadlock: the estimated position has not moved ``min_motion`` [m] for ``timeout_s`` [s].
+
+    Shared by the navigators so that every method fails a task with the same
+    ``stuck`` reason; :meth:`reset` on each new goal.
+    """
+
+    def __init__(self, timeout_s: float, min_motion: float = 0.25) -> None:
+        self.timeout_s = float(timeout_s)
+        self.min_motion = float(min_motion)
+        self.reset()
+
+    def reset(self) -> None:
+        self._xy: np.ndarray | None = None
+        self._t = 0.0
+
+    def stuck(self, t: float, xy) -> bool:
+        """Feed the estimate ``xy`` (at least ``(2,)``) at time ``t`` [s]; True once deadlocked."""
+        p = np.asarray(xy, dtype=np.float64)[:2]
+        if self._xy is None or float(np.hypot(*(p - self._xy))) > self.min_motion:
+            self._xy, self._t = p.copy(), float(t)
+            return False
+        return t - self._t > self.timeout_s
+
+    def reason(self) -> str:
+        return f"stuck: has not moved {self.min_motion:.2f} m in {self.timeout_s:.0f} s"
+
+
 NAVIGATORS: Registry[type[Navigator]] = Registry("navigation method")
 
 

@@ -18,7 +18,7 @@ from toponav.core.errors import ConfigError, NoRoute
 from toponav.core.se2 import distance, inverse, transform_points
 from toponav.core.types import Command, NavState, NavStatus, Observation, RobotSpec
 from toponav.localization.mcl import MCLConfig, MonteCarloLocalizer
-from toponav.navigation.base import Goal, Navigator, Prior, StartHint, register_navigator
+from toponav.navigation.base import Goal, Navigator, Prior, StartHint, StuckWatchdog, register_navigator
 from toponav.planning.grid_search import GridPlanner, GridPlannerConfig
 
 
@@ -128,6 +128,7 @@ class MetricNavigator(Navigator):
 
     def __init__(self, robot: RobotSpec, config: MetricConfig, rng: np.random.Generator) -> None:
         super().__init__(robot, config, rng)
+        self._watchdog = StuckWatchdog(config.stuck_timeout_s)
         speed = min(config.max_speed or robot.max_speed, robot.max_speed)
         self._follower = PurePursuit(
             PurePursuitConfig(
@@ -175,7 +176,7 @@ class MetricNavigator(Navigator):
         self._last_plan_t = -np.inf
         self._plan_failures = 0
         self._replans = 0
-        self._anchor_xy, self._anchor_t = None, None
+        self._watchdog.reset()
         self._follower.reset()
         self._status = NavStatus.running()
 
@@ -215,10 +216,8 @@ class MetricNavigator(Navigator):
         if d_goal <= self.config.goal_tolerance:
             self._status = NavStatus.succeeded()
             return self._stop()
-        if self._anchor_t is None or distance(est, self._anchor_xy) > 0.25:
-            self._anchor_xy, self._anchor_t = est[:2].copy(), obs.t
-        elif obs.t - self._anchor_t > self.config.stuck_timeout_s:
-            self._status = NavStatus.failed(f"stuck: has not moved 0.25 m in {self.config.stuck_timeout_s:.0f} s")
+        if self._watchdog.stuck(obs.t, est):
+            self._status = NavStatus.failed(self._watchdog.reason())
             return self._stop()
 
         if self._needs_plan(obs.t, est):

@@ -38,7 +38,7 @@ from toponav.core.errors import ConfigError, NoRoute
 from toponav.core.se2 import compose, distance, inverse, relative, transform_points
 from toponav.core.types import Command, NavStatus, Observation, RobotSpec
 from toponav.localization.scan_match import ScanEvidence, ScanMatcher, ScanMatcherConfig
-from toponav.navigation.base import Goal, Navigator, Prior, StartHint, register_navigator
+from toponav.navigation.base import Goal, Navigator, Prior, StartHint, StuckWatchdog, register_navigator
 from toponav.planning.exits import ExitConfig, ExitPoint, detect_exits, exit_costs
 from toponav.planning.regional import GuideTracker, RegionalPath, regional_path
 from toponav.planning.route import plan_route
@@ -169,6 +169,7 @@ class TopometricNavigator(Navigator):
 
     def __init__(self, robot: RobotSpec, config: TopometricConfig, rng: np.random.Generator) -> None:
         super().__init__(robot, config, rng)
+        self._watchdog = StuckWatchdog(config.stuck_timeout_s)
         self._speed = min(config.max_speed or robot.max_speed, robot.max_speed)
         self._dwa = DynamicWindow(config.dwa, robot)
         self.topomap: TopoMap | None = None
@@ -193,8 +194,6 @@ class TopometricNavigator(Navigator):
         self._guide_steps = 0
         self._last_evidence_t = -np.inf
         self._last_match_t = -np.inf
-        self._anchor_xy: np.ndarray | None = None
-        self._anchor_t = 0.0
         self._best_progress = -np.inf
         self._progress_t = 0.0
         self._recovery_until: float | None = None
@@ -225,7 +224,7 @@ class TopometricNavigator(Navigator):
         assert self.topomap is not None, "reset() first"
         self._goal = goal
         self._status = NavStatus.running()
-        self._anchor_xy = None
+        self._watchdog.reset()
         self._best_progress = -np.inf
         self._recovery_until = None
         est = self._est if self._est is not None else self._start_pose
@@ -264,10 +263,8 @@ class TopometricNavigator(Navigator):
         if d_goal <= self.config.goal_tolerance:
             self._status = NavStatus.succeeded()
             return self._stop()
-        if self._anchor_xy is None or distance(est, self._anchor_xy) > 0.25:
-            self._anchor_xy, self._anchor_t = est[:2].copy(), obs.t
-        elif obs.t - self._anchor_t > self.config.stuck_timeout_s:
-            self._status = NavStatus.failed(f"stuck: has not moved 0.25 m in {self.config.stuck_timeout_s:.0f} s")
+        if self._watchdog.stuck(obs.t, est):
+            self._status = NavStatus.failed(self._watchdog.reason())
             return self._stop()
 
         m = self._tracker.update(est[:2])
