@@ -1,8 +1,9 @@
-"""``toponav bench perf``: the performance suite against named peers.
+"""``toponav bench ...``: the performance suite against named peers, and the methods' experiments.
 
 ::
 
     toponav bench perf [--quick] [--only raycast,mcl,...] [--json OUT] [--markdown OUT.md]
+    toponav bench sketch [--worlds office-loop,willow-garage] [--trials 10] [--quick] [--out DIR] [--json OUT]
 
 Peers come from the ``bench`` extra (``pip install -e ".[bench]"``, see
 docs/performance.md); a missing one leaves its rows marked "peer not
@@ -16,6 +17,7 @@ import json
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.markup import escape
@@ -113,3 +115,87 @@ def perf(
         markdown.parent.mkdir(parents=True, exist_ok=True)
         markdown.write_text(results_markdown(doc))
         console.print(f"wrote {escape(str(markdown))}")
+
+
+def sketch_table(doc: dict, world: str, method: str) -> Table:
+    """The paper's Table I for one world and method: path, length, success/attempts per sketch, average."""
+    rows = [r for r in doc["rows"] if r["world"] == world and r["method"] == method]
+    labels = sorted({r["sketch"] for r in rows})
+    quality = {r["sketch"]: r["quality"] for r in rows}
+    table = Table(title=f"toponav bench sketch · {world} · method {method}")
+    table.add_column("path")
+    table.add_column("length", justify="right")
+    for lab in labels:
+        table.add_column(f"{lab} ({quality[lab]})", justify="right")
+    for path in dict.fromkeys(r["path"] for r in rows):
+        mine = {r["sketch"]: r for r in rows if r["path"] == path}
+        cells = [f"{mine[lab]['successes']}/{mine[lab]['attempts']}" if lab in mine else "-" for lab in labels]
+        table.add_row(escape(path), f"{next(iter(mine.values()))['length_m']:.1f} m", *cells)
+    table.add_section()
+    per = doc["summary"][world][method]
+    avg = [f"{100 * per[lab]['success_rate']:.1f} %" if per[lab]["success_rate"] is not None else "-" for lab in labels]
+    lengths = [r["length_m"] for r in rows if r["sketch"] == labels[0]]
+    table.add_row("average", f"{np.mean(lengths):.1f} m", *avg)
+    return table
+
+
+@bench_app.command()
+def sketch(
+    out: Annotated[Path, typer.Option(help="Folder for the sketches, scenarios, figures and JSON.")] = Path(
+        "toponav-bench-sketch"
+    ),
+    data: Annotated[
+        Path | None, typer.Option(help="The shared data folder (for the Willow Garage map).")
+    ] = Path("../shared/data"),
+    worlds: Annotated[str | None, typer.Option(help="Comma-separated worlds (office-loop, willow-garage).")] = None,
+    trials: Annotated[int, typer.Option(help="Trials per path, sketch and method.")] = 10,
+    quick: Annotated[bool, typer.Option("--quick", help="2 trials of the first 2 paths: a smoke run.")] = False,
+    methods: Annotated[str, typer.Option(help="Comma-separated methods: sketch,metric.")] = "sketch,metric",
+    workers: Annotated[int | None, typer.Option(help="Worker processes (default: all cores).")] = None,
+    json_out: Annotated[Path | None, typer.Option("--json", help="Also write the results JSON here.")] = None,
+) -> None:
+    """The sketch paper's experiment: 4 sketches x sequential paths x trials, `sketch` beside `metric`."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from toponav.eval.sketch_bench import SKETCHES, bench_worlds, run_sketch_bench
+
+    names = [w.strip() for w in worlds.split(",") if w.strip()] if worlds else None
+    meths = [m.strip() for m in methods.split(",") if m.strip()]
+    n_trials, n_paths = (2, 2) if quick else (trials, None)
+    avail, _ = bench_worlds(data, out)
+    chosen = [w for w in avail if names is None or w.name in names]
+    total = sum(len(w.route[:-1][: n_paths or None]) for w in chosen) * len(SKETCHES) * len(meths) * n_trials
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("runs"),
+        TimeElapsedColumn(),
+        console=console,
+    ) as progress:
+        bar = progress.add_task("bench sketch", total=total)
+
+        def done(what: str, k: int) -> None:
+            progress.update(bar, advance=k, description=escape(what))
+
+        doc = run_sketch_bench(
+            out, data_dir=data, worlds=names, methods=meths, trials=n_trials, paths=n_paths, workers=workers,
+            progress=done,
+        )  # fmt: skip
+    for w, per_method in doc["summary"].items():
+        for m in sorted(per_method, key=lambda m: (m != "sketch", m)):
+            console.print(sketch_table(doc, w, m))
+    for m, per_q in doc["by_quality"].items():
+        parts = [
+            f"{q} {100 * v['success_rate']:.1f} % ({v['successes']}/{v['attempts']})"
+            + (f", scale error {100 * v['scale_error_median']:.1f} %" if v["scale_error_median"] is not None else "")
+            for q, v in per_q.items()
+        ]
+        console.print(f"{m}: " + "; ".join(parts), highlight=False)
+    for note in doc["notes"]:
+        console.print(f"note: {escape(note)}")
+    if json_out is not None:
+        from toponav.core.fileio import atomic_write_text
+
+        atomic_write_text(json_out, json.dumps(doc, indent=2) + "\n")
+    console.print(f"wrote {escape(str(out / 'sketch_bench.json'))} and figures under {escape(str(out))}")

@@ -44,7 +44,8 @@ class TrialResult:
 
     ``truth`` is ``(K, 3)`` ``T_world_base`` per step; ``estimate`` is ``(K, 3)``
     ``T_map_base`` (NaN where the navigator had none); ``task_index`` ``(K,)``
-    tells which task each step belonged to.
+    tells which task each step belonged to; ``traces`` holds the navigator's
+    per-step scalars (:meth:`~toponav.navigation.base.Navigator.trace`), ``(K,)`` each.
     """
 
     seed: int
@@ -54,6 +55,7 @@ class TrialResult:
     task_index: np.ndarray
     snapshots: list[Snapshot] = field(default_factory=list)
     collisions: list[tuple[float, float, float]] = field(default_factory=list)
+    traces: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def _subsample(particles: np.ndarray, rng_seed: int) -> np.ndarray:
@@ -79,6 +81,7 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
 
     truth: list[np.ndarray] = []
     est: list[np.ndarray] = []
+    traces: dict[str, list[float]] = {}
     task_of_step: list[int] = []
     snapshots: list[Snapshot] = []
     records: list[dict[str, Any]] = []
@@ -107,6 +110,11 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
             sim.step(cmd)
             truth.append(sim.truth.copy())
             est.append(nan3 if e is None else np.asarray(e, dtype=np.float64))
+            tr = nav.trace()
+            for key in sorted(tr.keys() - traces.keys()):
+                traces[key] = [np.nan] * (len(truth) - 1)
+            for key, values in traces.items():
+                values.append(float(tr.get(key, np.nan)))
             task_of_step.append(ti)
             if scenario.same_frame and e is not None:
                 loc_err.append(float(distance(e, sim.truth)))
@@ -164,6 +172,7 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
         task_index=np.array(task_of_step, dtype=np.int32),
         snapshots=snapshots,
         collisions=list(sim.collisions),
+        traces={k: np.array(v, dtype=np.float64) for k, v in traces.items()},
     )
 
 

@@ -15,6 +15,7 @@ from typing import Any, Literal
 import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from scipy import ndimage
 
 from toponav.core.errors import ConfigError, MapFormatError, ScenarioError, ToponavError
 from toponav.core.types import CameraSpec, LidarSpec, LightingSpec, RobotSpec
@@ -274,6 +275,40 @@ def _check_on_free(grid: OccupancyGrid, xy: np.ndarray, where: str, path: Path) 
         raise ScenarioError(f"{path}: {where}: ({xy[0]:.2f}, {xy[1]:.2f}) is not on a free cell of the map")
 
 
+def _check_sketch_connects(
+    sketch: OccupancyGrid, start: np.ndarray, places: dict[str, Place], tasks: list[str], path: Path
+) -> None:
+    """The start lies inside the drawing and every goal in the part of it the start reaches."""
+    geo = sketch.geometry
+    labels, _ = ndimage.label(sketch.free, structure=np.ones((3, 3), dtype=bool))
+
+    def component(xy: np.ndarray, reach: float) -> int:
+        rc = geo.world_to_cell(np.asarray(xy, dtype=np.float64)[:2])
+        if not geo.contains(rc):
+            return 0
+        r, c = int(rc[0]), int(rc[1])
+        if labels[r, c]:
+            return int(labels[r, c])
+        k = max(1, int(np.ceil(reach / geo.resolution)))
+        win = labels[max(r - k, 0) : r + k + 1, max(c - k, 0) : c + k + 1]
+        found = win[win > 0]
+        return int(np.bincount(found).argmax()) if len(found) else 0
+
+    home = component(start, 0.0)
+    if home == 0:
+        raise ScenarioError(
+            f"{path}: start.prior: ({start[0]:.2f}, {start[1]:.2f}) is not inside the drawing (not on a free cell of"
+            " the sketch)"
+        )
+    for i, task in enumerate(tasks):
+        xy = places[task].prior
+        if component(xy, 0.3) != home:
+            raise ScenarioError(
+                f"{path}: tasks[{i}]: place {task!r} at ({xy[0]:.2f}, {xy[1]:.2f}) lies in a part of the sketch"
+                " that the start does not connect to"
+            )
+
+
 def load_scenario(path: str | Path, *, check_places: bool = True) -> Scenario:
     """Read, validate and load a scenario YAML file.
 
@@ -343,6 +378,8 @@ def scenario_from_model(model: ScenarioModel, path: Path, *, check_places: bool 
         start_prior = np.array(st.prior, dtype=np.float64)
     if check_places:
         _check_on_free(world, start_world, "start (world)", path)
+    if model.prior.kind == "sketch" and prior_grid is not None:
+        _check_sketch_connects(prior_grid, start_prior, places, model.tasks, path)
 
     if model.method not in NAVIGATORS:
         raise ScenarioError(f"{path}: method: unknown method {model.method!r}; known: {', '.join(NAVIGATORS.names())}")

@@ -11,6 +11,7 @@ from toponav.localization.log_localize import (
 from toponav.localization.mcl import MCLConfig, MonteCarloLocalizer
 from toponav.localization.motion import motion_noise_std, odometry_delta, sample_motion_model_odometry
 from toponav.localization.resampling import effective_sample_size, systematic_resample
+from toponav.localization.scale_mcl import ScaleMCL, ScaleMCLConfig, scale_scan, virtual_scales
 from toponav.localization.sensor_models import (
     SENSOR_MODELS,
     LikelihoodFieldConfig,
@@ -32,12 +33,16 @@ __all__ = [
     "LikelihoodFieldModel",
     "MCLConfig",
     "MonteCarloLocalizer",
+    "ScaleMCL",
+    "ScaleMCLConfig",
     "beam_table",
     "effective_sample_size",
     "motion_noise_std",
     "odometry_delta",
     "sample_motion_model_odometry",
+    "scale_scan",
     "scan_endpoints_base",
     "subsample_beams",
     "systematic_resample",
+    "virtual_scales",
 ]

@@ -14,6 +14,7 @@ from toponav.navigation.base import (
     register_navigator,
 )
 from toponav.navigation.metric import MetricConfig, MetricNavigator
+from toponav.navigation.sketch import SketchConfig, SketchNavigator
 from toponav.navigation.topometric import TopometricConfig, TopometricNavigator
 
 __all__ = [
@@ -23,6 +24,8 @@ __all__ = [
     "MetricNavigator",
     "Navigator",
     "Prior",
+    "SketchConfig",
+    "SketchNavigator",
     "StartHint",
     "TopometricConfig",
     "TopometricNavigator",

@@ -124,6 +124,10 @@ class Navigator(abc.ABC):
         """The method's own numbers for the current task (JSON-able scalars)."""
         return {}
 
+    def trace(self) -> dict[str, float]:
+        """Scalars of the current step worth plotting over time (e.g. estimated map scales); cheap."""
+        return {}
+
 
 class StuckWatchdog:
     """Notices a deadlock: the estimated position has not moved ``min_motion`` [m] for ``timeout_s`` [s].

@@ -1,0 +1,297 @@
+"""The ``sketch`` method: navigation on a hand-drawn sketch map.
+
+Localization is Monte Carlo on the state (x, y, theta, a, b): the pose in the
+sketch and two local scale factors along the sketch's dominant wall direction
+(:class:`~toponav.localization.scale_mcl.ScaleMCL`). Planning couples a global
+connectivity planner (shortest path on the sketch) with a local planner on the
+current scan: the local target is the farthest global waypoint inside a window
+of radius ``rho`` around the estimate, and the path to it is planned over a
+grid built from the scan, which is what the robot follows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from toponav.control.dwa import DWAConfig, DynamicWindow
+from toponav.control.follower import PurePursuit, PurePursuitConfig
+from toponav.core.errors import ConfigError, NoRoute, ToponavError
+from toponav.core.se2 import distance, relative, transform_points
+from toponav.core.types import Command, NavStatus, Observation, RobotSpec
+from toponav.localization.scale_mcl import ScaleMCL, ScaleMCLConfig
+from toponav.maps.sketch import dominant_direction
+from toponav.navigation.base import Goal, Navigator, Prior, StartHint, StuckWatchdog, register_navigator
+from toponav.navigation.metric import _distance_to_polyline
+from toponav.planning.grid_search import GridPlanner, GridPlannerConfig
+from toponav.planning.sketch_local import ScanGridConfig, ScanGridPlanner, local_target
+
+
+@dataclass(frozen=True)
+class SketchConfig:
+    """Parameters of the ``sketch`` method.
+
+    Parameters
+    ----------
+    particles, max_beams, sigma_hit, alphas, scale_sigma, laplace_scale
+        Localizer settings, as in :class:`~toponav.localization.scale_mcl.ScaleMCLConfig`.
+    rho
+        Radius [sketch m] of the local window; the local target is the
+        farthest waypoint of the global path inside it.
+    goal_tolerance
+        Distance [sketch m] from the goal at which the task is declared done.
+    sketch_clearance
+        Lethal radius [sketch m] of the global planner on the drawing: small,
+        since the drawing's scale is unknown and a narrow drawn door must stay
+        passable; only connectivity matters there.
+    sketch_inflation
+        Clearance [sketch m] beyond ``sketch_clearance`` over which the global
+        planner prefers the middle of drawn corridors.
+    replan_period_s
+        Period [s] of the global replanning from the current estimate.
+    replan_deviation
+        Replan at once when the estimate strays this far [sketch m] from the path.
+    local_period_s
+        Period [s] of the local planning on the scan.
+    lookahead
+        Pure-pursuit carrot distance [m] along the local path.
+    max_speed
+        Cruise speed [m/s]; None takes the robot's limit.
+    stuck_timeout_s
+        The task fails with ``stuck`` when the estimate has not moved 0.25 m in this long [s].
+    max_planning_failures
+        Consecutive global planning failures after which the task fails with ``no_route``.
+    """
+
+    particles: int = 2000
+    max_beams: int = 60
+    sigma_hit: float = 0.2
+    alphas: tuple[float, float, float, float] = (0.1, 0.05, 0.1, 0.05)
+    scale_sigma: float = 0.03
+    laplace_scale: tuple[float, float] = (0.1, 0.1)
+    rho: float = 3.0
+    goal_tolerance: float = 0.3
+    sketch_clearance: float = 0.1
+    sketch_inflation: float = 0.6
+    replan_period_s: float = 2.0
+    replan_deviation: float = 0.8
+    local_period_s: float = 0.2
+    lookahead: float = 0.6
+    max_speed: float | None = None
+    stuck_timeout_s: float = 30.0
+    max_planning_failures: int = 30
+
+    def __post_init__(self) -> None:
+        for name in ("rho", "goal_tolerance", "replan_period_s", "replan_deviation", "local_period_s", "lookahead"):
+            v = getattr(self, name)
+            if not (v > 0 and np.isfinite(v)):
+                raise ConfigError(f"{name} must be positive, got {v!r}")
+        if not self.sketch_clearance >= 0 or not self.sketch_inflation >= 0:
+            raise ConfigError("sketch_clearance and sketch_inflation must be >= 0")
+        if self.max_speed is not None and not self.max_speed > 0:
+            raise ConfigError(f"max_speed must be positive, got {self.max_speed!r}")
+
+    def mcl(self) -> ScaleMCLConfig:
+        return ScaleMCLConfig(
+            particles=self.particles,
+            max_beams=self.max_beams,
+            sigma_hit=self.sigma_hit,
+            alphas=tuple(self.alphas),
+            scale_sigma=self.scale_sigma,
+            laplace_scale=tuple(self.laplace_scale),
+        )
+
+
+def _rot(a: float) -> np.ndarray:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s], [s, c]])
+
+
+@register_navigator("sketch")
+class SketchNavigator(Navigator):
+    """Scale-augmented MCL + global connectivity planner + local window planner on the scan."""
+
+    Config = SketchConfig
+    priors = ("sketch",)
+
+    def __init__(self, robot: RobotSpec, config: SketchConfig, rng: np.random.Generator) -> None:
+        super().__init__(robot, config, rng)
+        self._watchdog = StuckWatchdog(config.stuck_timeout_s)
+        speed = min(config.max_speed or robot.max_speed, robot.max_speed)
+        self._follower = PurePursuit(
+            PurePursuitConfig(
+                lookahead=config.lookahead,
+                goal_tolerance=0.1,
+                max_speed=speed,
+                max_angular_speed=robot.max_angular_speed,
+            )
+        )
+        self._dwa = DynamicWindow(DWAConfig(), robot)
+        self._local = ScanGridPlanner(robot.radius, ScanGridConfig())
+        self._mcl: ScaleMCL | None = None
+        self._planner: GridPlanner | None = None
+        self._start: StartHint | None = None
+        self._goal: Goal | None = None
+        self.direction = 0.0
+        self._est: np.ndarray | None = None
+        self._path: np.ndarray | None = None
+        self._local_path: np.ndarray | None = None
+        self._local_target: np.ndarray | None = None
+        self._last_cmd = Command()
+
+    # -- lifecycle -----------------------------------------------------------------
+    def reset(self, prior: Prior, start: StartHint, goal: Goal) -> None:
+        if prior.grid is None:
+            raise ConfigError("method 'sketch' needs the sketch as a map (prior.map)")
+        if start.pose is None:
+            raise ConfigError("method 'sketch' needs the start pose on the sketch (start.known: true)")
+        try:
+            self.direction = float(dominant_direction(prior.grid))
+        except ToponavError:
+            self.direction = 0.0  # no straight walls found: keep the sketch's own axes
+        self._mcl = ScaleMCL(prior.grid, self.config.mcl(), self.rng, self.direction)
+        self._start = start
+        self._initialised = False
+        self._planner = GridPlanner(
+            prior.grid,
+            self.config.sketch_clearance,
+            GridPlannerConfig(
+                inflation_radius=self.config.sketch_clearance + self.config.sketch_inflation, snap_radius=1.0
+            ),
+        )
+        self._est = np.array([*np.asarray(start.pose, dtype=np.float64)[:3], 1.0, 1.0])
+        self._last_cmd = Command()
+        self.set_goal(goal)
+
+    def set_goal(self, goal: Goal) -> None:
+        self._goal = goal
+        self._path = None
+        self._last_plan_t = -np.inf
+        self._last_local_t = -np.inf
+        self._plan_failures = 0
+        self._replans = 0
+        self._local_failures = 0
+        self._scale_trace: list[tuple[float, float]] = []
+        self._watchdog.reset()
+        self._status = NavStatus.running()
+
+    # -- control cycle ---------------------------------------------------------------
+    def step(self, obs: Observation) -> Command:
+        assert self._mcl is not None and self._goal is not None and self._start is not None, "reset() first"
+        if self._status.done:
+            return self._stop()
+        if not self._initialised:
+            self._mcl.init_pose(
+                np.asarray(self._start.pose, dtype=np.float64),
+                np.asarray(self._start.std, dtype=np.float64),
+                scan=obs.scan,
+            )
+            self._initialised = True
+        self._mcl.update(obs.odom, obs.scan)
+        est = self._mcl.estimate()
+        self._est = est
+        pose = est[:3]
+
+        if float(distance(pose, self._goal.position)) <= self.config.goal_tolerance:
+            self._status = NavStatus.succeeded()
+            return self._stop()
+        if self._watchdog.stuck(obs.t, pose):
+            self._status = NavStatus.failed(self._watchdog.reason())
+            return self._stop()
+
+        if self._needs_plan(obs.t, pose):
+            try:
+                self._path = self._planner.plan(pose[:2], self._goal.position)
+                self._plan_failures = 0
+                self._replans += 1
+            except NoRoute as err:
+                self._plan_failures += 1
+                if self._plan_failures >= self.config.max_planning_failures:
+                    self._status = NavStatus.failed(f"no_route: {err}")
+                    return self._stop()
+                if self._path is None:
+                    return self._stop()
+            self._last_plan_t = obs.t
+
+        if self._local_path is None or obs.t - self._last_local_t >= self.config.local_period_s - 1e-9:
+            self._plan_local(obs, est)
+            self._last_local_t = obs.t
+        obstacles = obs.scan.points_base() if obs.scan is not None else np.zeros((0, 2))
+        # The local path lives in the base frame of the instant it was planned; odometry brings it here.
+        path_now = transform_points(relative(obs.odom, self._local_odom), self._local_path)
+        preferred, _, carrot = self._follower.compute(np.zeros(3), path_now)
+        cmd = self._dwa.compute(self._last_cmd.v, self._last_cmd.w, carrot, obstacles, preferred)
+        self._last_cmd = cmd
+        return cmd
+
+    def _plan_local(self, obs: Observation, est: np.ndarray) -> None:
+        """Local target in the window, brought to ``base_link`` through the local scale; path on the scan."""
+        pose = est[:3]
+        i = local_target(self._path, pose[:2], self.config.rho)
+        target_map = self._path[i]
+        self._local_target = target_map
+        target_base = self.map_to_base(target_map[None, :], est)[0]
+        if obs.scan is not None:
+            scan = obs.scan
+            r = np.where(np.isfinite(scan.ranges), scan.ranges, scan.range_max)
+            hit = scan.valid()
+            ends = transform_points(
+                scan.T_base_laser, np.stack([r * np.cos(scan.angles), r * np.sin(scan.angles)], axis=-1)
+            )
+        else:
+            ends, hit = np.zeros((0, 2)), np.zeros(0, dtype=bool)
+        try:
+            self._local_path = self._local.plan(ends, hit, target_base)
+            self._local_failures = 0
+        except NoRoute:
+            self._local_failures += 1
+            self._local_path = np.vstack([np.zeros(2), target_base])
+        self._local_odom = np.asarray(obs.odom, dtype=np.float64).copy()
+        self._follower.reset()
+
+    def map_to_base(self, points_map: np.ndarray, est: np.ndarray | None = None) -> np.ndarray:
+        """Sketch points ``(N, 2)`` to ``base_link`` [m] through the estimated local scale."""
+        e = self._est if est is None else est
+        R = _rot(self.direction)
+        M_inv = R @ np.diag([1.0 / e[3], 1.0 / e[4]]) @ R.T
+        d = (np.asarray(points_map, dtype=np.float64) - e[:2]) @ M_inv.T
+        return d @ _rot(-e[2]).T
+
+    def _needs_plan(self, t: float, pose: np.ndarray) -> bool:
+        if self._path is None:
+            return True
+        if t - self._last_plan_t >= self.config.replan_period_s:
+            return True
+        return _distance_to_polyline(pose[:2], self._path) > self.config.replan_deviation
+
+    def _stop(self) -> Command:
+        self._last_cmd = Command()
+        return self._last_cmd
+
+    # -- introspection -----------------------------------------------------------------
+    def estimate(self) -> np.ndarray | None:
+        return None if self._est is None else self._est[:3].copy()
+
+    def trace(self) -> dict[str, float]:
+        if self._est is None:
+            return {}
+        return {"scale_a": float(self._est[3]), "scale_b": float(self._est[4])}
+
+    def telemetry(self) -> dict:
+        out: dict = {"direction": self.direction}
+        if self._mcl is not None:
+            out["particles"] = self._mcl.particles[:, :3]
+            out["scales"] = self._mcl.particles[:, 3:5]
+        if self._path is not None:
+            out["path"] = self._path
+        if self._local_target is not None:
+            out["local_target"] = self._local_target
+        return out
+
+    def figures(self) -> dict[str, float]:
+        out = {"replans": float(self._replans)}
+        if self._est is not None:
+            out["scale_a"] = float(self._est[3])
+            out["scale_b"] = float(self._est[4])
+        return out

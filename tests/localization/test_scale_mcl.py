@@ -1,0 +1,278 @@
+import math
+
+import numpy as np
+import pytest
+
+from toponav.core.errors import ConfigError
+from toponav.core.se2 import wrap_angle
+from toponav.core.types import LaserScan
+from toponav.localization.scale_mcl import ScaleMCL, ScaleMCLConfig, scale_scan, virtual_scales
+from toponav.maps.grid import GridGeometry, OccupancyGrid
+from toponav.maps.raycast import Raycaster
+
+RES = 0.05
+PHI = 0.3
+BEAMS = np.linspace(-np.pi, np.pi, 181)[:-1]
+
+
+def _rot(t: float) -> np.ndarray:
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[c, -s], [s, c]])
+
+
+def _fill(occ: np.ndarray, x0: float, x1: float, y0: float, y1: float) -> None:
+    occ[int(round(y0 / RES)) : int(round(y1 / RES)), int(round(x0 / RES)) : int(round(x1 / RES))] = True
+
+
+def _box(occ: np.ndarray, w: float, h: float, t: float = 0.15) -> None:
+    _fill(occ, 0, w, 0, t)
+    _fill(occ, 0, w, h - t, h)
+    _fill(occ, 0, t, 0, h)
+    _fill(occ, w - t, w, 0, h)
+
+
+def one_room() -> OccupancyGrid:
+    """6 m x 4 m with a box in a corner."""
+    occ = np.zeros((int(4.0 / RES), int(6.0 / RES)), dtype=bool)
+    _box(occ, 6.0, 4.0)
+    _fill(occ, 4.6, 5.2, 0.5, 1.0)
+    return OccupancyGrid.from_masks(occ, RES)
+
+
+def two_rooms_corridor() -> OccupancyGrid:
+    """12 m x 6 m: room A (x < 4.5), a 1.2 m corridor at y in [2.4, 3.6], room B (x > 7.5)."""
+    occ = np.zeros((int(6.0 / RES), int(12.0 / RES)), dtype=bool)
+    _box(occ, 12.0, 6.0)
+    _fill(occ, 4.5, 7.5, 0.0, 2.4)
+    _fill(occ, 4.5, 7.5, 3.6, 6.0)
+    _fill(occ, 1.0, 1.6, 4.0, 4.5)  # box in room A
+    _fill(occ, 0.0, 2.0, 2.6, 2.75)  # partial wall in room A
+    _fill(occ, 9.5, 9.9, 1.2, 1.6)  # pillar in room B
+    _fill(occ, 10.5, 12.0, 3.9, 4.05)  # partial wall in room B
+    return OccupancyGrid.from_masks(occ, RES)
+
+
+class Sketch:
+    """The world drawn with a constant metric: ``p_s = R(phi) diag(sa, sb) p_w + t``."""
+
+    def __init__(self, world: OccupancyGrid, sa: float, sb: float, phi: float = PHI) -> None:
+        self.A = _rot(phi) @ np.diag([sa, sb])
+        self.phi = phi
+        h, w = world.shape[0] * RES, world.shape[1] * RES
+        corners = np.array([[0, 0], [w, 0], [0, h], [w, h]]) @ self.A.T
+        self.t = 0.5 - corners.min(axis=0)
+        size = corners.max(axis=0) - corners.min(axis=0) + 1.0
+        geo = GridGeometry(RES, (0.0, 0.0, 0.0), (int(size[1] / RES), int(size[0] / RES)))
+        rc = np.stack(np.meshgrid(np.arange(geo.rows), np.arange(geo.cols), indexing="ij"), -1).reshape(-1, 2)
+        pw = (geo.cell_to_world(rc) - self.t) @ np.linalg.inv(self.A).T
+        cells = world.geometry.world_to_cell(pw)
+        inside = world.geometry.contains(cells)
+        occ = np.zeros(rc.shape[0], dtype=bool)
+        occ[inside] = world.occupied[cells[inside, 0], cells[inside, 1]]
+        self.grid = OccupancyGrid.from_masks(occ.reshape(geo.shape), RES)
+
+    def pose(self, p_world: np.ndarray) -> np.ndarray:
+        p = np.asarray(p_world, dtype=np.float64)
+        return np.array([*(self.A @ p[:2] + self.t), float(wrap_angle(p[2] + self.phi))])
+
+
+def _scan(caster: Raycaster, pose, rng, max_range: float = 8.0) -> LaserScan:
+    r = caster.cast_poses(pose, BEAMS, max_range)
+    r = np.where(r < max_range, r + rng.normal(0.0, 0.01, r.shape), r)
+    return LaserScan(ranges=r, angles=BEAMS.copy(), range_min=0.05, range_max=max_range)
+
+
+def test_gamma_noise_keeps_the_mean_scale():
+    cfg = ScaleMCLConfig(particles=20000, scale_sigma=0.05, alphas=(0, 0, 0, 0), init_scale_std=0.0)
+    grid = one_room()
+    mcl = ScaleMCL(grid, cfg, np.random.default_rng(0), direction=PHI)
+    mcl.init_pose([3.0, 2.0, 0.0], [0.0, 0.0, 0.0], scales=(1.2, 0.9))
+    assert np.all(mcl.particles[:, 3] == 1.2) and np.all(mcl.particles[:, 4] == 0.9)
+    mcl.update(np.zeros(3), None)
+    mcl.update(np.array([0.2, 0.0, 0.0]), None)  # one motion step, no scan
+    ratio = mcl.particles[:, 3:] / np.array([1.2, 0.9])
+    assert np.all(np.abs(ratio.mean(axis=0) - 1.0) < 0.01)
+    assert np.all(np.abs(ratio.var(axis=0) / 0.05**2 - 1.0) < 0.1)
+    # Noise-free motion: x moves by M rot(theta) d, theta unchanged.
+    expect = np.array([3.0, 2.0]) + _rot(PHI) @ np.diag([1.2, 0.9]) @ _rot(PHI).T @ [0.2, 0.0]
+    p = mcl.particles
+    assert np.allclose(p[:, :2], expect, atol=1e-12)  # the scales before the step
+    assert np.all(p[:, 2] == 0.0)
+
+
+def test_scale_scan_matches_the_formula():
+    rng = np.random.default_rng(1)
+    z = rng.uniform(-3, 3, (7, 2))
+    pose = np.array([1.0, -2.0, 0.7])
+    a, b, phi = 1.4, 0.7, -0.4
+    R = _rot(phi)
+    expect = pose[:2] + (R @ np.diag([a, b]) @ R.T @ _rot(pose[2]) @ z.T).T
+    assert np.allclose(scale_scan(z, pose, a, b, phi), expect)
+    # Unit scales: the rigid transform, whatever the direction.
+    assert np.allclose(scale_scan(z, pose, 1.0, 1.0, 2.0), pose[:2] + z @ _rot(pose[2]).T)
+
+
+def test_field_kernel_matches_a_reference_on_a_rotated_grid_with_unknown_cells():
+    base = one_room()
+    unknown = np.zeros(base.shape, dtype=bool)
+    unknown[:, :20] = True
+    grid = OccupancyGrid.from_masks(base.occupied, RES, origin=(-1.0, 0.5, 0.4), unknown=unknown)
+    cfg = ScaleMCLConfig(particles=50, sigma_hit=0.3, z_rand=0.2)
+    mcl = ScaleMCL(grid, cfg, np.random.default_rng(0), direction=-0.7)
+    rng = np.random.default_rng(5)
+    parts = np.column_stack(
+        [rng.uniform(-2, 6, 50), rng.uniform(0, 6, 50), rng.uniform(-np.pi, np.pi, 50), rng.uniform(0.5, 2.0, (50, 2))]
+    )
+    scan = _scan(Raycaster(base), np.array([3.0, 2.0, 0.0]), rng, max_range=6.0)
+    ends = scan.points_base()[::3]
+    got = mcl.field_loglik(parts, scan, ends)
+    dist = mcl.field.dist.astype(np.float64)
+    rand = cfg.z_rand / scan.range_max
+    for i, p in enumerate(parts):
+        z = scale_scan(ends, p[:3], p[3], p[4], -0.7)
+        rc = grid.geometry.world_to_cell(z)
+        inside = grid.geometry.contains(rc)
+        lp = np.full(len(z), math.log(rand))
+        r, c = rc[inside, 0], rc[inside, 1]
+        lp[inside] = np.log(cfg.z_hit * np.exp(-(dist[r, c] ** 2) / (2 * cfg.sigma_hit**2)) + rand)
+        lp[inside] = np.where(grid.unknown[r, c], math.log(rand), lp[inside])
+        assert got[i] == pytest.approx(lp.sum(), abs=1e-9)
+    assert np.ptp(got) > 1.0  # the particles differ
+
+
+@pytest.mark.parametrize("p_world", [(2.0, 2.0, 0.2), (3.5, 1.6, -2.0), (1.2, 2.8, 1.4)])
+def test_virtual_scales_recover_a_known_scaling(p_world):
+    world = one_room()
+    sk = Sketch(world, 1.3, 0.8)
+    scan = _scan(Raycaster(world), np.array(p_world), np.random.default_rng(2))
+    rc = Raycaster(sk.grid, sk.grid.occupied)
+    a, b = virtual_scales(rc, sk.pose(p_world), scan, PHI)
+    assert a is not None and b is not None
+    assert abs(a / 1.3 - 1.0) < 0.03 and abs(b / 0.8 - 1.0) < 0.03
+    # The paper's plain eq. 8 (rays along the beams, every beam on both axes) mixes b into a.
+    a1, _ = virtual_scales(rc, sk.pose(p_world), scan, PHI, iterations=1, max_normal_angle=None)
+    assert abs(a1 / 1.3 - 1.0) > 0.03
+    # The axes follow the direction: a quarter turn swaps them.
+    b2, a2 = virtual_scales(rc, sk.pose(p_world), scan, PHI + math.pi / 2)
+    assert abs(a2 / 1.3 - 1.0) < 0.03 and abs(b2 / 0.8 - 1.0) < 0.03
+
+
+def test_virtual_scales_skip_an_axis_without_walls_across_it():
+    # A corridor along x, its ends out of range: nothing measures the scale along it.
+    occ = np.zeros((int(3.0 / RES), int(40.0 / RES)), dtype=bool)
+    _fill(occ, 0, 40, 0, 0.15)
+    _fill(occ, 0, 40, 2.85, 3.0)
+    world = OccupancyGrid.from_masks(occ, RES)
+    sk = Sketch(world, 1.2, 0.9, phi=0.0)
+    scan = _scan(Raycaster(world), np.array([20.0, 1.5, 0.0]), np.random.default_rng(3))
+    a, b = virtual_scales(Raycaster(sk.grid, sk.grid.occupied), sk.pose([20.0, 1.5, 0.0]), scan, 0.0)
+    assert a is None
+    assert b is not None and abs(b / 0.9 - 1.0) < 0.03
+
+
+TOUR = [(1.5, 1.5), (3.5, 3.0), (9.0, 3.0), (10.5, 4.6)]
+
+
+def _run(drive, seed: int, cfg: ScaleMCLConfig, scales=None):
+    """Drive ~10 m through the world; the filter runs on its sketch ``diag(1.25, 0.85)`` at ``PHI``."""
+    world = two_rooms_corridor()
+    sk = Sketch(world, 1.25, 0.85)
+    d = drive(world, TOUR, np.random.default_rng(seed), step=0.05, odom_noise=0.02)
+    mcl = ScaleMCL(sk.grid, cfg, np.random.default_rng(seed + 100), direction=PHI)
+    a0, b0 = mcl.init_pose(sk.pose(d.truth[0]), [0.05, 0.05, 0.02], scan=d.scans[0], scales=scales)
+    travelled = 0.0
+    rows = []
+    for k, (truth, odom, scan) in enumerate(zip(d.truth, d.odom, d.scans)):
+        if k:
+            travelled += float(np.hypot(*(truth[:2] - d.truth[k - 1][:2])))
+        mcl.update(odom, scan)
+        est = mcl.estimate()
+        ts = sk.pose(truth)
+        rows.append((travelled, float(np.hypot(*(est[:2] - ts[:2]))), est[3] / 1.25 - 1.0, est[4] / 0.85 - 1.0))
+    return mcl, (a0, b0), np.array(rows)
+
+
+def test_tracks_pose_and_scales_on_a_scaled_sketch(drive):
+    mcl, (a0, b0), rows = _run(drive, 0, ScaleMCLConfig())
+    assert abs(a0 / 1.25 - 1.0) < 0.05 and abs(b0 / 0.85 - 1.0) < 0.05
+    assert rows[-1, 0] > 8.0
+    late = rows[rows[:, 0] >= 5.0]
+    assert np.median(np.abs(late[:, 2])) <= 0.10 and np.median(np.abs(late[:, 3])) <= 0.10
+    assert np.max(rows[:, 1]) < 0.3
+    assert mcl.n_updates > 100
+
+
+def test_the_scaled_likelihood_field_alone_finds_the_scales(drive):
+    # No Laplace term, unit initial scales: only the field on the scaled scans pulls them.
+    cfg = ScaleMCLConfig(laplace_scale=(1e9, 1e9), init_scale_std=0.2)
+    _, (a0, b0), rows = _run(drive, 1, cfg, scales=(1.0, 1.0))
+    assert (a0, b0) == (1.0, 1.0)
+    late = rows[rows[:, 0] >= 5.0]
+    assert np.median(np.abs(late[:, 2])) <= 0.10 and np.median(np.abs(late[:, 3])) <= 0.10
+    assert np.median(late[:, 1]) < 0.1
+
+
+def test_same_seed_same_particles(drive):
+    cfg = ScaleMCLConfig(particles=300)
+    world = two_rooms_corridor()
+    sk = Sketch(world, 1.25, 0.85)
+    d = drive(world, TOUR[:2], np.random.default_rng(4), step=0.05, odom_noise=0.02)
+    out = []
+    for _ in range(2):
+        mcl = ScaleMCL(sk.grid, cfg, np.random.default_rng(7), direction=PHI)
+        mcl.init_pose(sk.pose(d.truth[0]), [0.05, 0.05, 0.02], scan=d.scans[0])
+        for odom, scan in zip(d.odom[:30], d.scans[:30]):
+            mcl.update(odom, scan)
+        out.append((mcl.particles.copy(), mcl.weights.copy(), mcl.virtual_measurement()))
+    assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
+    assert out[0][2] == out[1][2]
+
+
+def test_update_waits_for_motion_and_needs_an_initial_pose():
+    grid = one_room()
+    mcl = ScaleMCL(grid, ScaleMCLConfig(particles=100), np.random.default_rng(0), direction=0.0)
+    scan = _scan(Raycaster(grid), np.array([2.0, 2.0, 0.0]), np.random.default_rng(0))
+    with pytest.raises(ConfigError):
+        mcl.update(np.zeros(3), scan)
+    mcl.init_pose([2.0, 2.0, 0.0], [0.02, 0.02, 0.01], scan=scan)
+    assert mcl.update(np.zeros(3), scan)  # the first scan always updates
+    assert not mcl.update(np.array([0.01, 0.0, 0.0]), scan)
+    assert mcl.update(np.array([0.06, 0.0, 0.0]), scan)
+    est = mcl.estimate()
+    assert est.shape == (5,) and np.hypot(est[0] - 2.06, est[1] - 2.0) < 0.1
+    assert abs(est[3] - 1.0) < 0.1 and abs(est[4] - 1.0) < 0.1
+    a, b = mcl.virtual_measurement()
+    assert a is not None and abs(a - 1.0) < 0.05 and b is not None and abs(b - 1.0) < 0.05
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"particles": 0},
+        {"max_beams": 2.5},
+        {"sigma_hit": 0.0},
+        {"z_rand": 0.0},
+        {"temperature": -1.0},
+        {"alphas": (0.1, 0.1, 0.1)},
+        {"alphas": (0.1, -0.1, 0.1, 0.1)},
+        {"laplace_scale": (0.1, 0.0)},
+        {"min_scale": 2.0, "max_scale": 1.0},
+        {"scale_sigma": float("nan")},
+        {"resample_ess_ratio": 1.5},
+        {"max_normal_angle": 2.0},
+    ],
+)
+def test_config_validation(kw):
+    with pytest.raises(ConfigError):
+        ScaleMCLConfig(**kw)
+
+
+def test_rejects_bad_inputs():
+    grid = one_room()
+    with pytest.raises(ConfigError):
+        ScaleMCL(grid, object(), np.random.default_rng(0), direction=0.0)  # type: ignore[arg-type]
+    mcl = ScaleMCL(grid, ScaleMCLConfig(particles=10), np.random.default_rng(0), direction=0.0)
+    with pytest.raises(ConfigError):
+        mcl.init_pose([1.0, 2.0], [0.1, 0.1, 0.1])
+    with pytest.raises(ConfigError):
+        mcl.init_pose([1.0, 2.0, 0.0], [0.1, 0.1, 0.1], scales=(0.0, 1.0))

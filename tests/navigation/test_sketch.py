@@ -1,0 +1,91 @@
+"""The ``sketch`` method end to end, on a synthesised sketch of a bundled world."""
+
+import numpy as np
+import pytest
+import yaml
+
+from toponav.core.errors import ConfigError, ScenarioError
+from toponav.core.types import RobotSpec
+from toponav.eval.runner import run_trial
+from toponav.eval.scenario import load_scenario
+from toponav.io.ros_map import load_ros_map
+from toponav.navigation import NAVIGATORS
+from toponav.navigation.base import Goal, Prior, StartHint
+from toponav.navigation.sketch import SketchConfig, SketchNavigator
+from toponav.sim.sketch_synth import synthesize_sketch, write_sketch_scenario
+from toponav.sim.worlds import world_path
+
+ROBOT = {"radius": 0.25, "max_speed": 0.5, "lidar": {"beams": 360, "fov_deg": 270, "max_range": 10.0}}
+
+
+@pytest.fixture(scope="module")
+def office_sketch(tmp_path_factory):
+    d = world_path("office-loop")
+    world = load_ros_map(d / "world.yaml")
+    sk = synthesize_sketch(world, "fair", 3, walls=load_ros_map(d / "plan.yaml"))
+    return d, sk, tmp_path_factory.mktemp("sketch")
+
+
+def test_sketch_is_registered_for_sketch_priors():
+    assert NAVIGATORS.get("sketch") is SketchNavigator
+    assert SketchNavigator.priors == ("sketch",)
+
+
+def test_sketch_reaches_a_room_on_a_fair_sketch(office_sketch):
+    d, sk, out = office_sketch
+    places = {"lobby": (23.5, 3.0), "storage-1": (17.8, 3.0), "meeting-b": (13.45, 4.6)}
+    path = write_sketch_scenario(
+        out / "run",
+        sk,
+        world_yaml=d / "world.yaml",
+        places=places,
+        start="lobby",
+        tasks=["meeting-b"],
+        trials=1,
+        extra={"robot": ROBOT, "limits": {"time_per_task_s": 120}, "success_radius": 1.0},
+    )
+    sc = load_scenario(path)
+    res = run_trial(sc, 0)
+    rec = res.records[0]
+    assert rec["success"], rec
+    assert rec["collisions"] == 0
+    # The per-step scale estimates come back as traces, one value per step, and stay plausible.
+    a, b = res.traces["scale_a"], res.traces["scale_b"]
+    assert len(a) == len(res.truth) and np.all(np.isfinite(a[1:]))
+    true = sk.warp.local_scale(res.truth[:, :2])
+    assert np.median(np.abs(np.sort(np.stack([a, b], 1), axis=1) / np.sort(true, axis=1) - 1)) < 0.25
+
+
+def test_sketch_needs_a_known_start(office_sketch):
+    _, sk, _ = office_sketch
+    nav = SketchNavigator(RobotSpec(), SketchConfig(), np.random.default_rng(0))
+    with pytest.raises(ConfigError, match="start pose"):
+        nav.reset(Prior("sketch", sk.grid), StartHint(None), Goal(np.array([5.0, 5.0])))
+
+
+def test_sketch_config_validation():
+    with pytest.raises(ConfigError):
+        SketchConfig(rho=0)
+    with pytest.raises(ConfigError):
+        SketchConfig(max_speed=-1)
+
+
+def test_goal_the_sketch_does_not_connect_is_one_clear_error(office_sketch, tmp_path):
+    d, sk, _ = office_sketch
+    places = {"lobby": (23.5, 3.0), "meeting-b": (13.45, 4.6)}
+    path = write_sketch_scenario(
+        tmp_path / "s", sk, world_yaml=d / "world.yaml", places=places, start="lobby", tasks=["meeting-b"], trials=1
+    )
+    # Move the goal's sketch position outside the drawing (onto the paper around it).
+    doc = yaml.safe_load(path.read_text())
+    doc["places"]["meeting-b"]["prior"] = [0.2, 0.2]
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(path)
+    msg = str(err.value)
+    assert "tasks[0]" in msg and "meeting-b" in msg and "\n" not in msg
+    doc["places"]["meeting-b"]["prior"] = doc["places"]["lobby"]["prior"]
+    doc["start"]["prior"] = [0.2, 0.2, 0.0]
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ScenarioError, match="start.prior"):
+        load_scenario(path)
