@@ -89,10 +89,11 @@ def test_gamma_noise_keeps_the_mean_scale():
     mcl.init_pose([3.0, 2.0, 0.0], [0.0, 0.0, 0.0], scales=(1.2, 0.9))
     assert np.all(mcl.particles[:, 3] == 1.2) and np.all(mcl.particles[:, 4] == 0.9)
     mcl.update(np.zeros(3), None)
-    mcl.update(np.array([0.2, 0.0, 0.0]), None)  # one motion step, no scan
+    mcl.update(np.array([0.2, 0.0, 0.0]), None)  # one motion step of 4 x update_min_d, no scan
     ratio = mcl.particles[:, 3:] / np.array([1.2, 0.9])
     assert np.all(np.abs(ratio.mean(axis=0) - 1.0) < 0.01)
-    assert np.all(np.abs(ratio.var(axis=0) / 0.05**2 - 1.0) < 0.1)
+    # The variance grows with the distance travelled: 4 x sigma^2 over 4 x update_min_d.
+    assert np.all(np.abs(ratio.var(axis=0) / (4 * 0.05**2) - 1.0) < 0.1)
     # Noise-free motion: x moves by M rot(theta) d, theta unchanged.
     expect = np.array([3.0, 2.0]) + _rot(PHI) @ np.diag([1.2, 0.9]) @ _rot(PHI).T @ [0.2, 0.0]
     p = mcl.particles

@@ -78,7 +78,7 @@ class BenchWorld:
 WILLOW_PLACES = {
     "north-corridor": (15.0, 39.7),
     "lobby": (28.0, 35.7),
-    "north-west-lab": (12.0, 31.2),
+    "north-west-lab": (11.2, 32.5),
     "meeting-room": (17.0, 22.2),
     "mid-corridor": (27.5, 17.45),
     "east-lab": (42.5, 16.2),
@@ -238,6 +238,7 @@ def run_sketch_bench(
     paths: int | None = None,
     workers: int | None = None,
     figures: bool = True,
+    params: dict[str, dict[str, Any]] | None = None,
     progress: Callable[[str, int], None] | None = None,
 ) -> dict[str, Any]:
     """Run the experiment; write ``sketch_bench.json`` and figures under ``out_dir``; return the document.
@@ -248,6 +249,8 @@ def run_sketch_bench(
         Names to run (default: all available).
     paths
         Use only the first ``paths`` paths of each route (smoke runs).
+    params
+        Method name -> parameters overriding its defaults (as a scenario's ``params``).
     progress
         Called with a description and the number of trials just finished.
     """
@@ -313,6 +316,7 @@ def run_sketch_bench(
                         tasks=[b],
                         method=method,
                         trials=trials,
+                        params=dict((params or {}).get(method, {})),
                     )
                     sc = scenario_from_model(ScenarioModel.model_validate(d), base)
                     res = run_scenario(sc, workers=workers)
@@ -333,6 +337,9 @@ def run_sketch_bench(
                         progress(f"{bw.name} {spec.label} {method} {a} -> {b}", trials)
             if figures:
                 _figures(sdir, bw, world, sk, [r for r in runs if r.world == bw.name and r.sketch == spec.label])
+            # Written after every sketch, so that a long run stopped halfway keeps what it measured.
+            doc = _document(runs, sketches_doc, notes, trials)
+            atomic_write_text(out / "sketch_bench.json", json.dumps(doc, indent=2) + "\n")
     doc = _document(runs, sketches_doc, notes, trials)
     atomic_write_text(out / "sketch_bench.json", json.dumps(doc, indent=2) + "\n")
     return doc

@@ -108,7 +108,12 @@ class ScaleMCLConfig:
         trans<-trans, trans<-rot, as standard-deviation factors (module docstring).
     scale_sigma
         Standard deviation of the multiplicative Gamma noise of each scale per
-        filter update.
+        ``update_min_d`` of travel (the variance grows with the distance moved,
+        so turning on the spot leaves the scales alone).
+    unobserved_scale_noise
+        Factor on ``scale_sigma`` for an axis the last virtual measurement could
+        not see (e.g. along a corridor with no facing wall in range): there
+        nothing can correct a drifting scale, so it is held nearly still.
     laplace_scale
         ``(lambda, nu)``: scale parameters of the Laplace terms on ``a`` and ``b``.
     temperature
@@ -145,6 +150,7 @@ class ScaleMCLConfig:
     max_dist: float = 2.0
     alphas: tuple[float, float, float, float] = (0.1, 0.05, 0.1, 0.05)
     scale_sigma: float = 0.03
+    unobserved_scale_noise: float = 1.0
     laplace_scale: tuple[float, float] = (0.1, 0.1)
     temperature: float = 0.2
     min_scale: float = 0.4
@@ -169,7 +175,10 @@ class ScaleMCLConfig:
             v = getattr(self, name)
             if not (v > 0.0 and np.isfinite(v)):
                 raise ConfigError(f"{name} must be a positive number, got {v!r}")
-        for name in ("z_hit", "scale_sigma", "update_min_d", "update_min_a", "init_scale_std", "min_projection"):
+        for name in (
+            "z_hit", "scale_sigma", "unobserved_scale_noise", "update_min_d", "update_min_a", "init_scale_std",
+            "min_projection",
+        ):  # fmt: skip
             v = getattr(self, name)
             if not (v >= 0.0 and np.isfinite(v)):
                 raise ConfigError(f"{name} must be a non-negative number, got {v!r}")
@@ -533,10 +542,15 @@ class ScaleMCL:
         self._odom_ref = None if self._odom_last is None else self._odom_last.copy()
         return a0, b0
 
-    def _gamma(self, sigma: float, n: int) -> np.ndarray:
-        """``(n, 2)`` Gamma draws with mean 1 and standard deviation ``sigma``."""
-        v = sigma * sigma
-        return self.rng.gamma(1.0 / v, v, size=(n, 2))
+    def _gamma(self, sigma, n: int) -> np.ndarray:
+        """``(n, 2)`` Gamma draws with mean 1 and standard deviation ``sigma`` (one, or one per axis)."""
+        sig = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (2,))
+        out = np.ones((n, 2))
+        for k in range(2):
+            if sig[k] > 0.0:
+                v = sig[k] * sig[k]
+                out[:, k] = self.rng.gamma(1.0 / v, v, size=n)
+        return out
 
     # -- filtering ---------------------------------------------------------------
     def update(self, odom, scan: LaserScan | None) -> bool:
@@ -589,7 +603,12 @@ class ScaleMCL:
         sd_r = a1 * rot + a2 * trans
         n = self._particles.shape[0]
         noise = self.rng.standard_normal((n, 3)) if (sd_t > 0.0 or sd_r > 0.0) else np.zeros((n, 3))
-        gam = self._gamma(cfg.scale_sigma, n) if cfg.scale_sigma > 0.0 else np.ones((n, 2))
+        travel = min(trans / cfg.update_min_d, 4.0) if cfg.update_min_d > 0.0 else 1.0
+        sig = np.full(2, cfg.scale_sigma * math.sqrt(travel))
+        for k in range(2):
+            if self._virtual[k] is None:
+                sig[k] *= cfg.unobserved_scale_noise
+        gam = self._gamma(sig, n)
         out = np.empty_like(self._particles)
         scale_motion(
             self._particles, float(d[0]), float(d[1]), float(d[2]), sd_t, sd_r, noise, gam,

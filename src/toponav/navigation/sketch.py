@@ -34,7 +34,7 @@ class SketchConfig:
 
     Parameters
     ----------
-    particles, max_beams, sigma_hit, alphas, scale_sigma, laplace_scale
+    particles, max_beams, sigma_hit, alphas, scale_sigma, unobserved_scale_noise, laplace_scale, temperature
         Localizer settings, as in :class:`~toponav.localization.scale_mcl.ScaleMCLConfig`.
     rho
         Radius [sketch m] of the local window; the local target is the
@@ -69,7 +69,9 @@ class SketchConfig:
     sigma_hit: float = 0.2
     alphas: tuple[float, float, float, float] = (0.1, 0.05, 0.1, 0.05)
     scale_sigma: float = 0.03
+    unobserved_scale_noise: float = 1.0
     laplace_scale: tuple[float, float] = (0.1, 0.1)
+    temperature: float = 0.2
     rho: float = 3.0
     goal_tolerance: float = 0.3
     sketch_clearance: float = 0.1
@@ -99,7 +101,9 @@ class SketchConfig:
             sigma_hit=self.sigma_hit,
             alphas=tuple(self.alphas),
             scale_sigma=self.scale_sigma,
+            unobserved_scale_noise=self.unobserved_scale_noise,
             laplace_scale=tuple(self.laplace_scale),
+            temperature=self.temperature,
         )
 
 

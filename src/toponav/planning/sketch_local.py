@@ -21,6 +21,7 @@ import numpy as np
 from scipy import ndimage
 
 from toponav.core.errors import ConfigError, NoRoute
+from toponav.planning import _sketch_local_kernels as K
 from toponav.planning.grid_search import astar_grid
 
 
@@ -142,23 +143,12 @@ class ScanGridPlanner:
         origin = np.array([-half_size, -half_size])
         pts = np.asarray(endpoints, dtype=np.float64).reshape(-1, 2)
         hit = np.asarray(hits, dtype=bool).reshape(-1)
-        ok = np.all(np.isfinite(pts), axis=1)
-        pts, hit = pts[ok], hit[ok]
+        if len(hit) != len(pts):
+            raise ConfigError(f"hits must have one flag per endpoint ({len(pts)}), got {len(hit)}")
 
         seen = np.zeros((n, n), dtype=bool)
-        if len(pts):
-            length = np.hypot(*pts.T)
-            steps = max(int(np.ceil(length.max() / (0.5 * res))), 1)
-            t = np.linspace(0.0, 1.0, steps + 1)[None, :, None]
-            samples = (pts[:, None, :] * t).reshape(-1, 2)
-            rc = np.floor((samples - origin) / res).astype(np.int64)[:, ::-1]
-            inside = np.all((rc >= 0) & (rc < n), axis=1)
-            seen[rc[inside, 0], rc[inside, 1]] = True
         occupied = np.zeros((n, n), dtype=bool)
-        if hit.any():
-            rc = np.floor((pts[hit] - origin) / res).astype(np.int64)[:, ::-1]
-            inside = np.all((rc >= 0) & (rc < n), axis=1)
-            occupied[rc[inside, 0], rc[inside, 1]] = True
+        K.mark_beams(pts, hit, float(origin[0]), float(origin[1]), float(res), n, seen, occupied)
         cost = np.where(seen, 1.0, cfg.unseen_cost)
         if occupied.any():
             d = ndimage.distance_transform_edt(~occupied) * res

@@ -62,7 +62,8 @@ _QUALITY = {
     "poor": _QualitySpec(0.60, 1.60, 10.0, 0.03, 0.03),
 }
 
-FURNITURE_MAX_AREA = 1.5  # [m^2] occupied components smaller than this are not walls
+FURNITURE_MAX_AREA = 1.5  # [m^2] occupied components smaller than this are not walls...
+WALL_MIN_EXTENT = 2.5  # [m] ...unless they stretch this far (thin walls of real SLAM maps)
 SKETCH_MARGIN = 0.5  # [m] paper around the drawn building
 OPEN_GAP = 0.6  # [m] gaps at least this wide in the world stay open in the sketch
 NUDGE_RADIUS = 1.0  # [m] how far a place may move off the ink in the sketch
@@ -357,8 +358,10 @@ def _check_quality(quality) -> _QualitySpec:
 def wall_mask(world: OccupancyGrid, furniture_max_area: float = FURNITURE_MAX_AREA) -> np.ndarray:
     """What a person draws of ``world``: its occupied cells less the furniture and pillars.
 
-    An occupied 8-connected component of area below ``furniture_max_area``
-    [m^2] is furniture unless it (alone or with other small ones) closes a
+    An occupied 8-connected component is a wall when its area is at least
+    ``furniture_max_area`` [m^2] or its bounding box spans at least
+    ``WALL_MIN_EXTENT`` (the one- or two-cell walls of a real SLAM map); the
+    rest is furniture unless it (alone or with other small ones) closes a
     space of at least ``OPEN_GAP^2`` (a closet's walls).
 
     Returns
@@ -372,6 +375,10 @@ def wall_mask(world: OccupancyGrid, furniture_max_area: float = FURNITURE_MAX_AR
         return occ.copy()
     cell_area = world.resolution**2
     keep = np.bincount(lab.ravel(), minlength=n + 1) * cell_area >= furniture_max_area
+    for k, sl in enumerate(ndi.find_objects(lab), start=1):
+        if sl is not None and not keep[k]:
+            span = np.hypot(sl[0].stop - sl[0].start, sl[1].stop - sl[1].start) * world.resolution
+            keep[k] = span >= WALL_MIN_EXTENT
     keep[0] = False
     small = occ & ~keep[lab]
     if small.any():
@@ -383,7 +390,26 @@ def wall_mask(world: OccupancyGrid, furniture_max_area: float = FURNITURE_MAX_AR
             rim = ndi.binary_dilation(big[hole_lab], structure=np.ones((3, 3), dtype=bool)) & small
             keep[np.unique(lab[rim])] = True
             keep[0] = False
-    return keep[lab]
+    walls = keep[lab]
+    eight = np.ones((3, 3), dtype=bool)
+    if (ndi.binary_dilation(world.free, structure=eight) & world.unknown).any():
+        # A real map often ends in unknown space, not at a wall (windows, open doors, laser spikes): the
+        # person draws the outline of the space a robot fits in, furniture inside it left out.
+        r = max(1, int(round(0.5 * OPEN_GAP / world.resolution)))
+        yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
+        roomy = ndi.binary_opening(world.free, structure=(xx**2 + yy**2) <= r * r)
+        rest, n_rest = ndi.label(~roomy, structure=eight)
+        border = np.unique(np.concatenate([rest[0], rest[-1], rest[:, 0], rest[:, -1]]))
+        small = np.bincount(rest.ravel(), minlength=n_rest + 1) * cell_area < furniture_max_area
+        for k, sl in enumerate(ndi.find_objects(rest), start=1):
+            if sl is not None and small[k]:
+                span = np.hypot(sl[0].stop - sl[0].start, sl[1].stop - sl[1].start) * world.resolution
+                small[k] = span < WALL_MIN_EXTENT
+        small[border] = False
+        small[0] = False
+        inside = roomy | small[rest]
+        walls = ndi.binary_dilation(inside, structure=eight) & ~inside
+    return walls
 
 
 def _unit(rng: np.random.Generator, n: int | None = None):
@@ -644,7 +670,10 @@ def synthesize_sketch(
     else:
         wall_grid_geom, wmask, arg = walls.geometry, walls.occupied.copy(), "walls"
     if not wmask.any():
-        raise ConfigError(f"{arg}: no walls to draw (no occupied component of {FURNITURE_MAX_AREA} m^2 or more)")
+        raise ConfigError(
+            f"{arg}: no walls to draw (no occupied component of {FURNITURE_MAX_AREA} m^2 or"
+            f" {WALL_MIN_EXTENT} m across)"
+        )
     dist = ndi.distance_transform_edt(~wmask, sampling=wall_grid_geom.resolution)
     topo = _world_topology(wmask, wall_grid_geom, dist)
     if topo.xy.shape[0] == 0:
