@@ -278,18 +278,133 @@ def test_threaded_kernels_agree_with_serial():
     origins = random_free_origins(grid, n, rng)
     angles = rng.uniform(-np.pi, np.pi, n)
     rc = Raycaster(grid)
-    x, y = rc._to_cells(origins)
-    th = angles - grid.geometry.origin[2]
+    args = (*rc._tables(), rc._frame())
     a, b = np.empty(n), np.empty(n)
-    kernels.cast_rays_serial(rc.solid, x, y, th, 20.0, a)
-    kernels.cast_rays_parallel(rc.solid, x, y, th, 20.0, b)
+    kernels.cast_rays_serial(*args, origins, angles, 2.0, a)
+    kernels.cast_rays_parallel(*args, origins, angles, 2.0, b)
     np.testing.assert_array_equal(a, b)
+    assert np.any(a < 2.0) and np.any(a == 2.0)
+    np.testing.assert_array_equal(rc.cast(origins, angles, 2.0), a)
     beams = np.linspace(-np.pi, np.pi, 50, endpoint=False)
     fa, fb = np.empty((100, 50)), np.empty((100, 50))
-    kernels.cast_fans_serial(rc.solid, x[:100], y[:100], th[:100], beams, 20.0, fa)
-    kernels.cast_fans_parallel(rc.solid, x[:100], y[:100], th[:100], beams, 20.0, fb)
+    kernels.cast_fans_serial(*args, origins[:100], angles[:100], beams, 2.0, fa)
+    kernels.cast_fans_parallel(*args, origins[:100], angles[:100], beams, 2.0, fb)
     np.testing.assert_array_equal(fa, fb)
-    np.testing.assert_array_equal(rc.cast(origins, angles, 2.0), np.minimum(a * 0.1, 2.0))
+
+
+def test_pack_lines_and_bands_layout():
+    rng = np.random.default_rng(12)
+    solid = rng.random((19, 130)) < 0.2
+    lines = kernels.pack_lines(solid)
+    words = kernels.line_words(130)
+    assert lines.dtype == np.uint64 and lines.shape == (19 * words,)
+    bits = np.unpackbits(lines.view(np.uint8), bitorder="little").reshape(19, words * 64)
+    pad = kernels.LINE_PAD
+    np.testing.assert_array_equal(bits[:, pad : pad + 130], solid)
+    assert not bits[:, :pad].any() and not bits[:, pad + 130 :].any()
+    assert words * 64 - pad - 130 >= 64  # room for the two-word window past the last cell
+    bands = kernels.pack_bands(lines, 19, 130)
+    band_bits = np.unpackbits(bands.view(np.uint8), bitorder="little").reshape(-1, words * 64)
+    assert band_bits.shape[0] == -(-19 // kernels.BAND)
+    for j in range(band_bits.shape[0]):
+        rows = solid[j * kernels.BAND : (j + 1) * kernels.BAND]
+        np.testing.assert_array_equal(band_bits[j, pad : pad + 130], rows.any(axis=0))
+    tab, offs = kernels.build_tables(solid.astype(np.uint8))
+    col_words = kernels.line_words(19)
+    assert offs == (0, 19 * words, 19 * words + 130 * col_words, 19 * words + 130 * col_words + bands.size)
+    np.testing.assert_array_equal(tab[: offs[1]], lines)
+    np.testing.assert_array_equal(tab[offs[1] : offs[2]], kernels.pack_lines(solid.T))
+    np.testing.assert_array_equal(tab[offs[2] : offs[3]], bands)
+
+
+def _line_vs_cell(solid, x, y, th, max_t):
+    """Ranges [cells] of the line traversal and of the cell-by-cell reference, ray by ray."""
+    tab, offs = kernels.build_tables(solid)
+    rows, cols = solid.shape
+    a = np.empty(len(th))
+    b = np.empty(len(th))
+    for i in range(len(th)):
+        dx, dy = np.cos(th[i]), np.sin(th[i])
+        a[i] = kernels.cast_one_lines(tab, offs, rows, cols, x[i], y[i], dx, dy, max_t)
+        b[i] = kernels.cast_one(solid, x[i], y[i], dx, dy, max_t)
+    return a, b
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_line_traversal_matches_cell_traversal(seed):
+    """Random masks (up to three 64-bit words per line, several bands) and rays, exact and generic."""
+    rng = np.random.default_rng(40 + seed)
+    rows, cols = (int(v) for v in rng.integers(1, 160, 2))
+    solid = (rng.random((rows, cols)) < rng.uniform(0.005, 0.25)).astype(np.uint8)
+    n = 1500
+    k = n // 3
+    # generic rays, origins inside and outside the grid
+    x = rng.uniform(-5, cols + 5, n)
+    y = rng.uniform(-5, rows + 5, n)
+    th = rng.uniform(-np.pi, np.pi, n)
+    # origins on cell corners and edges; headings along the axes, the diagonals and small slopes
+    x[:k] = rng.integers(-2, cols + 3, k) + rng.choice([0.0, 0.5], k)
+    y[:k] = rng.integers(-2, rows + 3, k) + rng.choice([0.0, 0.5], k)
+    p, q = rng.integers(-4, 5, (2, k))
+    q[(p == 0) & (q == 0)] = 1
+    th[:k] = np.arctan2(p, q)
+    # nearly axis-aligned rays (long runs along one line, tiny steps across)
+    th[k : 2 * k] = rng.integers(0, 4, k) * (np.pi / 2) + rng.normal(0.0, 1e-3, k) * rng.choice([1.0, 1e-12], k)
+    for max_t in (1.0, 7.5, float(rng.uniform(10, 300))):
+        a, b = _line_vs_cell(solid, x, y, th, max_t)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
+        assert np.all((a >= 0) & (a <= max_t))
+
+
+def test_line_traversal_edge_cases():
+    # A long run over several words: one solid cell in column 150 of a 1-row grid.
+    solid = np.zeros((1, 200), dtype=np.uint8)
+    solid[0, 150] = 1
+    a, b = _line_vs_cell(
+        solid, np.array([0.5, 199.5, 150.5]), np.array([0.5, 0.5, 0.5]), np.array([0.0, np.pi, 0.0]), 400.0
+    )
+    np.testing.assert_allclose(a, [149.5, 48.5, 0.0], atol=1e-12)
+    np.testing.assert_allclose(a, b, atol=1e-12)
+    # The same along y (the column tables).
+    a, _ = _line_vs_cell(np.ascontiguousarray(solid.T), np.array([0.5]), np.array([0.5]), np.array([np.pi / 2]), 400.0)
+    np.testing.assert_allclose(a, [149.5], atol=1e-12)
+    # max_t ending exactly on the boundary of the solid cell, or just before it.
+    a, _ = _line_vs_cell(solid, np.array([100.0, 100.0]), np.array([0.5, 0.5]), np.array([0.0, 0.0]), 50.0)
+    assert a[0] == 50.0
+    a, _ = _line_vs_cell(solid, np.array([100.0]), np.array([0.5]), np.array([0.0]), 49.999)
+    assert a[0] == 49.999
+    # Widths around one word, a diagonal ray through cell corners into a solid cell.
+    for cols in (63, 64, 65, 128):
+        solid = np.zeros((cols, cols), dtype=np.uint8)
+        solid[cols - 1, cols - 1] = 1
+        a, b = _line_vs_cell(solid, np.array([0.0]), np.array([0.0]), np.array([np.pi / 4]), 1000.0)
+        np.testing.assert_allclose(a, [(cols - 1) * np.sqrt(2)], rtol=1e-12)
+        np.testing.assert_allclose(a, b, rtol=1e-12)
+    # No direction: only the origin's cell counts.
+    solid = np.zeros((3, 3), dtype=np.uint8)
+    solid[1, 1] = 1
+    tab, offs = kernels.build_tables(solid)
+    assert kernels.cast_one_lines(tab, offs, 3, 3, 1.5, 1.5, 0.0, 0.0, 5.0) == 0.0
+    assert kernels.cast_one_lines(tab, offs, 3, 3, 0.5, 1.5, 0.0, 0.0, 5.0) == 5.0
+    assert np.isnan(kernels.cast_one_lines(tab, offs, 3, 3, np.nan, 1.5, 1.0, 0.0, 5.0))
+
+
+def test_batch_sincos_is_within_an_ulp_of_math():
+    rng = np.random.default_rng(9)
+    a = np.concatenate([rng.uniform(-4, 4, 2000), rng.uniform(-1e5, 1e5, 2000), np.arange(-8, 9) * (np.pi / 4)])
+    got = np.array([kernels._sincos(float(v)) for v in a])
+    np.testing.assert_allclose(got[:, 0], np.cos(a), rtol=0, atol=2.3e-16)
+    np.testing.assert_allclose(got[:, 1], np.sin(a), rtol=0, atol=2.3e-16)
+
+
+def test_huge_headings_fall_back_to_math():
+    grid = random_grid(9, rotated=False)
+    rng = np.random.default_rng(13)
+    origins = random_free_origins(grid, 40, rng)
+    angles = rng.uniform(-np.pi, np.pi, 40) + rng.choice([0.0, 2e5, -3e7], 40)
+    r = Raycaster(grid).cast(origins, angles, 2.0)
+    exact = slab_ranges(grid.geometry, grid.blocked, origins, angles, 2.0)
+    np.testing.assert_allclose(r, exact, atol=1e-9)
 
 
 def test_bad_input():

@@ -1,8 +1,10 @@
 """Exact raycasting on occupancy grids.
 
 A ray's range is the distance from its origin to the point where it first
-enters a solid cell, found by exact cell traversal (Amanatides & Woo) in the
-grid's own frame, so grids with a rotated origin work. Conventions:
+enters a solid cell, found by exact cell traversal in the grid's own frame, so
+grids with a rotated origin work. The traversal visits the cells an
+Amanatides & Woo traversal visits, one grid line at a time on bit-packed
+copies of the mask (see :mod:`toponav.maps._raycast_kernels`). Conventions:
 
 - a ray whose origin lies in a solid cell has range 0;
 - a ray that travels ``max_range`` without a hit, or leaves the grid first,
@@ -13,8 +15,10 @@ grid's own frame, so grids with a rotated origin work. Conventions:
   corner passes to the diagonal neighbour;
 - a non-finite origin or angle gives NaN.
 
-:class:`Raycaster` keeps the prepared mask for repeated casts (particle
-filters, simulated scans); :func:`raycast` is the one-shot form.
+:class:`Raycaster` builds the mask's line tables once (bit-packed rows and
+columns and their 8-line bands: about 30 % of the mask's bytes, some 4 ms per
+million cells) and keeps them for repeated casts (particle filters, simulated
+scans); :func:`raycast` is the one-shot form, tables included.
 """
 
 from __future__ import annotations
@@ -36,6 +40,13 @@ def _check_max_range(max_range) -> float:
     if not (r > 0.0 and np.isfinite(r)):
         raise ConfigError(f"max_range must be positive and finite [m], got {max_range!r}")
     return r
+
+
+def _c_array(a: np.ndarray) -> np.ndarray:
+    """``a`` as a writable C-contiguous float64 array (one kernel signature), copied only if needed."""
+    if a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=np.float64, order="C")
 
 
 def _use_threads(n_rays: int) -> bool:
@@ -73,22 +84,17 @@ class Raycaster:
         m = np.array(m != 0, dtype=np.uint8, order="C")
         self.solid: np.ndarray = m
         """``(rows, cols)`` C-contiguous uint8, 1 where a cell stops a ray."""
+        # Bit-packed rows (for rays running mostly along x), columns (along y), their bands.
+        self._tab, self._offs = _k.build_tables(m)
         self.geometry: GridGeometry = geometry
         x, y, yaw = geometry.origin
         self._ox, self._oy, self._yaw = x, y, yaw
         self._c, self._s = np.cos(yaw), np.sin(yaw)
-        self._inv_res = 1.0 / geometry.resolution
 
-    def _to_cells(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Map-frame points ``(N, 2)`` [m] -> grid-frame ``(x, y)`` [cells], contiguous."""
-        dx = p[:, 0] - self._ox
-        dy = p[:, 1] - self._oy
-        if self._yaw != 0.0:
-            dx, dy = self._c * dx + self._s * dy, -self._s * dx + self._c * dy
-        return (
-            np.ascontiguousarray(dx * self._inv_res),
-            np.ascontiguousarray(dy * self._inv_res),
-        )
+    def _frame(self) -> tuple[float, ...]:
+        """The grid origin as the kernels take it (see :mod:`toponav.maps._raycast_kernels`)."""
+        res = float(self.geometry.resolution)
+        return (float(self._ox), float(self._oy), float(self._c), float(self._s), float(self._yaw), res, 1.0 / res)
 
     def cast(self, origins, angles, max_range: float) -> np.ndarray:
         """Ranges of rays from map-frame origins along map-frame headings.
@@ -119,13 +125,10 @@ class Raycaster:
             return self._fans(o.reshape(1, 2), np.zeros(1), a, r).reshape(-1)
         if o.ndim != 2 or o.shape[1] != 2 or o.shape[0] != a.shape[0]:
             raise ConfigError(f"origins must be (2,) or (N, 2) with N = {a.shape[0]}, got shape {o.shape}")
-        x, y = self._to_cells(o)
-        th = np.ascontiguousarray(a - self._yaw)
         out = np.empty(a.shape[0], dtype=np.float64)
-        max_t = r * self._inv_res
         kernel = _k.cast_rays_parallel if _use_threads(out.shape[0]) else _k.cast_rays_serial
-        kernel(self.solid, x, y, th, max_t, out)
-        return self._to_metres(out, max_t, r)
+        kernel(*self._tables(), self._frame(), _c_array(o), _c_array(a), r, out)
+        return out
 
     def cast_poses(self, poses, beam_angles, max_range: float, T_base_laser=(0.0, 0.0, 0.0)) -> np.ndarray:
         """Simulated scans: every beam from every pose.
@@ -164,21 +167,14 @@ class Raycaster:
         return out[0] if single else out
 
     def _fans(self, xy: np.ndarray, theta: np.ndarray, beams: np.ndarray, r: float) -> np.ndarray:
-        x, y = self._to_cells(xy)
-        th = np.ascontiguousarray(theta - self._yaw)
-        if not (beams.flags.c_contiguous and beams.flags.writeable):
-            beams = np.array(beams, dtype=np.float64)  # one kernel signature: writable C arrays
         out = np.empty((xy.shape[0], beams.shape[0]), dtype=np.float64)
-        max_t = r * self._inv_res
         kernel = _k.cast_fans_parallel if _use_threads(out.size) else _k.cast_fans_serial
-        kernel(self.solid, x, y, th, beams, max_t, out)
-        return self._to_metres(out, max_t, r)
+        kernel(*self._tables(), self._frame(), _c_array(xy), _c_array(theta), _c_array(beams), r, out)
+        return out
 
-    def _to_metres(self, t: np.ndarray, max_t: float, r: float) -> np.ndarray:
-        no_hit = t >= max_t
-        t *= self.geometry.resolution
-        t[no_hit] = r  # exactly max_range, untouched by the cell-unit round trip
-        return t
+    def _tables(self) -> tuple:
+        """``(tab, offs, rows, cols)``: the line tables and the mask's shape, as the kernels take them."""
+        return self._tab, self._offs, *self.solid.shape
 
 
 def raycast(grid: OccupancyGrid, origins, angles, max_range: float, *, solid: np.ndarray | None = None):

@@ -5,14 +5,17 @@ Two ray sets per map, each ``profile.rays`` rays of at most
 free cells, headings uniform) and *particle* rays (origins clustered around
 ten poses as a particle cloud is, each origin a fan of 100 beams over 270
 degrees). range_libc works in cells on the same solid mask; toponav's
-figures are :class:`~toponav.maps.raycast.Raycaster` (exact cell traversal)
+figures are :class:`~toponav.maps.raycast.Raycaster` (exact traversal)
 through its public wrapper (metres in, metres out), and each note gives how
-far range_libc's ranges are from the exact ones. range_libc is
-single-threaded.
+far range_libc's ranges are from the exact ones. Both sides build their
+tables once per map, outside the timed casts: toponav's bit-packed line
+tables in ``Raycaster(grid)``, range_libc's CDDT table in ``PyCDDTCast``;
+the CDDT rows' notes give both build times. range_libc is single-threaded.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 import numpy as np
@@ -73,7 +76,10 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
         max_t = float(profile.max_range_cells)
         max_r = max_t * res
         rng = np.random.default_rng(7)
+        t0 = time.perf_counter()
         rc = Raycaster(grid)
+        build_ms = (time.perf_counter() - t0) * 1e3
+        build_note = f"; table build: toponav {build_ms:.0f} ms"
         omap = bres = cddt = None
         peer_note = ""
         if rl is not None:
@@ -81,7 +87,9 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
             try:
                 omap = rl.PyOMap(np.ascontiguousarray(grid.blocked))
                 bres = rl.PyBresenhamsLine(omap, max_t)
+                t0 = time.perf_counter()
                 cddt = rl.PyCDDTCast(omap, max_t, CDDT_THETA_DISCRETIZATION)
+                build_note += f", CDDT {(time.perf_counter() - t0) * 1e3:.0f} ms"
             except Exception as exc:  # a broken peer build is a note, never a crash
                 peer_note = f"peer failed: {type(exc).__name__}: {exc}"
                 bres = cddt = None
@@ -125,7 +133,7 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
                 t_c = median_time(lambda: cddt.calc_range_many(ins, outs), profile.repeats)
                 err_c = float(np.median(np.abs(outs - r_exact / res)))
                 note_b = f"median |range_libc - exact| = {err_b:.2f} cells"
-                note_c = f"median |range_libc - exact| = {err_c:.2f} cells"
+                note_c = f"median |range_libc - exact| = {err_c:.2f} cells{build_note}"
             rb = None if t_b is None else _rate(n, t_b)
             rc_ = None if t_c is None else _rate(n, t_c)
             out.append(
