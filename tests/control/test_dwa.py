@@ -169,6 +169,16 @@ def test_stop_when_no_arc_is_safe():
     assert cmd.v == 0.0 and cmd.w > 0  # stop, and turn toward the target on the left
 
 
+def test_blocked_with_the_target_dead_ahead_turns_to_the_freer_side():
+    dwa = DynamicWindow(DWAConfig(), ROBOT)
+    ys = np.arange(-2, 2, 0.02)
+    wall = np.stack([np.full_like(ys, 0.45), ys], axis=1)
+    wall = np.vstack([wall, [[0.3, -0.5], [0.2, -0.6]]])  # clutter on the right as well
+    cmd = dwa.compute(0.6, 0.0, [3.0, 0.0], wall, Command(0.6, 0.0))
+    assert dwa.last.mode == "stop"
+    assert cmd.v == 0.0 and cmd.w > 0  # not a zero turn (which would wait for ever): left, where there is room
+
+
 def test_escapes_when_already_inside_the_margin():
     dwa = DynamicWindow(DWAConfig(), ROBOT)
     side = np.array([[0.0, 0.27], [-0.1, 0.28], [-0.2, 0.28]])  # beside and behind, inside the margin

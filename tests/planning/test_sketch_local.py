@@ -24,6 +24,13 @@ def test_local_target_uses_euclidean_distance_not_path_order():
     assert local_target(path, [0.0, 0.0], 2.0) == 3
 
 
+def test_local_target_stops_where_the_path_first_leaves_the_window():
+    # Out of a room through its door, round its wall, and back along the far side of the wall.
+    path = np.array([[0.0, 0.0], [0.0, 1.0], [0.0, 2.0], [1.0, 3.5], [2.0, 2.0], [2.0, 1.0], [2.0, -0.5]])
+    assert local_target(path, [0.0, 0.0], 3.0) == 2  # [1, 3.5] is outside: the wall's far side does not count
+    assert local_target(path, [0.0, 0.0], 3.0, contiguous=False) == 4  # the paper's rule as written
+
+
 def test_local_target_without_waypoints_in_the_window_is_the_nearest():
     path = np.array([[5.0, 0.0], [6.0, 0.0], [4.0, 2.0]])
     assert local_target(path, [0.0, 0.0], 1.0) == 2
@@ -95,3 +102,21 @@ def test_scan_grid_config_validation():
         ScanGridConfig(unseen_cost=0.5)
     with pytest.raises(ConfigError):
         ScanGridPlanner(-1.0)
+
+
+def test_scan_planner_takes_the_first_candidate_the_robot_fits_on():
+    ends, hits = _wall_scan(2.0, gap=(0.8, 1.8))
+    planner = ScanGridPlanner(0.25)
+    # The preferred target lies on the wall; the one before it along the path is free.
+    cands = np.array([[2.0, -1.0], [1.2, -0.5], [0.6, 0.0]])
+    path = planner.plan(ends, hits, cands)
+    assert np.hypot(*(path[-1] - cands[1])) < 0.05
+
+
+def test_path_cost_is_finite_on_free_space_and_infinite_through_a_wall():
+    ends, hits = _wall_scan(2.0, gap=(0.8, 1.8))
+    planner = ScanGridPlanner(0.25)
+    path = planner.plan(ends, hits, np.array([3.5, 0.0]))
+    c = planner.path_cost(path)
+    assert np.isfinite(c) and c >= np.sum(np.hypot(*np.diff(path, axis=0).T)) - 1e-9  # every cell costs >= 1
+    assert planner.path_cost(np.array([[0.0, 0.0], [3.5, 0.0]])) == np.inf  # straight through the wall

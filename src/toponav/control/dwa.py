@@ -27,6 +27,7 @@ from toponav.control import _dwa_kernels as K
 from toponav.core.errors import ConfigError
 from toponav.core.types import Command, RobotSpec
 
+_STOP_TURN = 0.5  # [rad] a blocked robot turns at least this far off a target dead ahead
 _PI = np.pi
 
 
@@ -251,6 +252,11 @@ class DynamicWindow:
 
         if not admissible.any():
             bearing = float(np.arctan2(target[1], target[0])) if np.any(target) else 0.0
+            if abs(bearing) < _STOP_TURN:
+                # Blocked with the target straight ahead: turning toward it would be no turn at all, and the
+                # robot would wait for ever. Turn toward the side with more room instead.
+                side = self._free_ahead(np.array([_STOP_TURN, -_STOP_TURN]), px, py, r_contact)
+                bearing = _STOP_TURN if side[0] >= side[1] else -_STOP_TURN
             w = float(np.clip(np.clip(bearing, -rb.max_angular_speed, rb.max_angular_speed), w_lo, w_hi))
             cmd = Command(0.0, w)
             self.last = DWAResult(cmd, cands, admissible, scores, "stop")

@@ -11,6 +11,7 @@ grid built from the scan, which is what the robot follows.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,7 +21,8 @@ from toponav.control.follower import PurePursuit, PurePursuitConfig
 from toponav.core.errors import ConfigError, NoRoute, ToponavError
 from toponav.core.se2 import distance, relative, transform_points
 from toponav.core.types import Command, NavStatus, Observation, RobotSpec
-from toponav.localization.scale_mcl import ScaleMCL, ScaleMCLConfig
+from toponav.localization.scale_mcl import ScaleMCL, ScaleMCLConfig, scale_scan
+from toponav.maps.grid import OccupancyGrid
 from toponav.maps.sketch import dominant_direction
 from toponav.navigation.base import Goal, Navigator, Prior, StartHint, StuckWatchdog, register_navigator
 from toponav.navigation.metric import _distance_to_polyline
@@ -52,6 +54,21 @@ class SketchConfig:
         Period [s] of the global replanning from the current estimate.
     replan_deviation
         Replan at once when the estimate strays this far [sketch m] from the path.
+    path_switch_gain
+        A periodic replan replaces the current path only when it is this much
+        (relative) shorter than what is left of it, so that two near-equal
+        routes do not make the robot dither between them.
+    seen_memory_s
+        The global planner also avoids what the scaled scans of the last this
+        many seconds showed [s], each return grown by the robot's radius (in
+        sketch metres): a drawn passage the robot does not fit through in the
+        world closes while the robot is at it, and the route goes another way.
+        0 plans on the drawing alone.
+    no_progress_s
+        When the route left to the goal has not shrunk 0.3 m in this long [s],
+        the local target is taken to be out of reach (a drawn passage the
+        robot cannot find or use): a disc of 0.5 sketch m around it is closed
+        to the global planner for ``seen_memory_s`` and the route replanned.
     local_period_s
         Period [s] of the local planning on the scan.
     lookahead
@@ -78,6 +95,9 @@ class SketchConfig:
     sketch_inflation: float = 0.6
     replan_period_s: float = 2.0
     replan_deviation: float = 0.8
+    path_switch_gain: float = 0.1
+    seen_memory_s: float = 10.0
+    no_progress_s: float = 10.0
     local_period_s: float = 0.2
     lookahead: float = 0.6
     max_speed: float | None = None
@@ -89,6 +109,8 @@ class SketchConfig:
             v = getattr(self, name)
             if not (v > 0 and np.isfinite(v)):
                 raise ConfigError(f"{name} must be positive, got {v!r}")
+        if not self.seen_memory_s >= 0:
+            raise ConfigError(f"seen_memory_s must be >= 0, got {self.seen_memory_s!r}")
         if not self.sketch_clearance >= 0 or not self.sketch_inflation >= 0:
             raise ConfigError("sketch_clearance and sketch_inflation must be >= 0")
         if self.max_speed is not None and not self.max_speed > 0:
@@ -135,6 +157,7 @@ class SketchNavigator(Navigator):
         self._local = ScanGridPlanner(robot.radius, ScanGridConfig())
         self._mcl: ScaleMCL | None = None
         self._planner: GridPlanner | None = None
+        self._thin_planner: GridPlanner | None = None
         self._start: StartHint | None = None
         self._goal: Goal | None = None
         self.direction = 0.0
@@ -157,6 +180,10 @@ class SketchNavigator(Navigator):
         self._mcl = ScaleMCL(prior.grid, self.config.mcl(), self.rng, self.direction)
         self._start = start
         self._initialised = False
+        self._thin_planner = None
+        self._seen: deque[tuple[float, np.ndarray]] = deque()
+        self._closed: deque[tuple[float, np.ndarray]] = deque()
+        self._last_seen_t = -np.inf
         self._planner = GridPlanner(
             prior.grid,
             self.config.sketch_clearance,
@@ -171,12 +198,14 @@ class SketchNavigator(Navigator):
     def set_goal(self, goal: Goal) -> None:
         self._goal = goal
         self._path = None
+        self._progress = 0
         self._last_plan_t = -np.inf
         self._last_local_t = -np.inf
         self._plan_failures = 0
         self._replans = 0
         self._local_failures = 0
-        self._scale_trace: list[tuple[float, float]] = []
+        self._best_rest = np.inf
+        self._best_rest_t = -np.inf
         self._watchdog.reset()
         self._status = NavStatus.running()
 
@@ -204,11 +233,17 @@ class SketchNavigator(Navigator):
             self._status = NavStatus.failed(self._watchdog.reason())
             return self._stop()
 
-        if self._needs_plan(obs.t, pose):
+        if self.config.seen_memory_s > 0 and obs.scan is not None and obs.t - self._last_seen_t >= 1.0:
+            self._remember(obs, est)
+        force = self._check_progress(obs.t, pose)
+        if force or self._needs_plan(obs.t, pose):
             try:
-                self._path = self._planner.plan(pose[:2], self._goal.position)
+                new, blocked = self._plan_global(pose[:2], obs.t)
+                blocked = blocked or force
+                if blocked or not self._keep_path(new, pose):
+                    self._path, self._progress = new, 0
+                    self._replans += 1
                 self._plan_failures = 0
-                self._replans += 1
             except NoRoute as err:
                 self._plan_failures += 1
                 if self._plan_failures >= self.config.max_planning_failures:
@@ -229,13 +264,121 @@ class SketchNavigator(Navigator):
         self._last_cmd = cmd
         return cmd
 
+    def _remember(self, obs: Observation, est: np.ndarray) -> None:
+        """Keep the scaled scan's returns near the robot, in the sketch, for :meth:`_plan_global`."""
+        pts = obs.scan.points_base()
+        pts = pts[np.hypot(*pts.T) <= self.config.rho + 1.0] if len(pts) else pts
+        self._seen.append((obs.t, scale_scan(pts, est[:3], est[3], est[4], self.direction)))
+        self._last_seen_t = obs.t
+        while self._seen and obs.t - self._seen[0][0] > self.config.seen_memory_s:
+            self._seen.popleft()
+
+    def _check_progress(self, t: float, pose: np.ndarray) -> bool:
+        """Close the local target's surroundings when the route to the goal has stopped shrinking."""
+        if self._path is None:
+            return False
+        i = self._closest(self._path, pose[:2])
+        rest = float(np.sum(np.hypot(*np.diff(self._path[i:], axis=0).T)))
+        rest += float(np.hypot(*(self._path[i] - pose[:2])))
+        if rest < self._best_rest - 0.3 or not np.isfinite(self._best_rest_t):
+            self._best_rest, self._best_rest_t = rest, t
+            return False
+        if t - self._best_rest_t < self.config.no_progress_s or self._local_target is None:
+            return False
+        self._closed.append((t, np.asarray(self._local_target, dtype=np.float64).copy()))
+        self._best_rest, self._best_rest_t = np.inf, -np.inf
+        return True
+
+    def _seen_planner(self, t: float) -> GridPlanner | None:
+        """A planner on the drawing plus the remembered returns, each grown by the robot's radius."""
+        while self._closed and t - self._closed[0][0] > self.config.seen_memory_s:
+            self._closed.popleft()
+        pts = [p for _, p in self._seen if len(p)]
+        if not pts and not self._closed:
+            return None
+        grid = self._planner.grid
+        geo = grid.geometry
+
+        def discs(points: np.ndarray, radius: float) -> np.ndarray:
+            r = max(0, int(np.ceil(radius / geo.resolution)))
+            dy, dx = np.mgrid[-r : r + 1, -r : r + 1]
+            inside = dy**2 + dx**2 <= r * r
+            off = np.stack([dy[inside], dx[inside]], axis=-1)
+            return (geo.world_to_cell(points)[:, None, :] + off[None, :, :]).reshape(-1, 2)
+
+        scale = float(np.max(self._est[3:5])) if self._est is not None else 1.0
+        parts = [np.zeros((0, 2), dtype=np.int64)]
+        if pts:
+            parts.append(discs(np.vstack(pts), self.robot.radius * scale - self.config.sketch_clearance))
+        if self._closed:
+            parts.append(discs(np.array([c for _, c in self._closed]), 0.5))
+        cells = np.vstack(parts)
+        cells = cells[np.all((cells >= 0) & (cells < np.array(geo.shape)), axis=1)]
+        data = grid.data.copy()
+        cells = cells[grid.free[cells[:, 0], cells[:, 1]]]
+        data[cells[:, 0], cells[:, 1]] = 100
+        return GridPlanner(OccupancyGrid(data, geo), self._planner.robot_radius, self._planner.config)
+
+    def _plan_global(self, xy: np.ndarray, t: float) -> tuple[np.ndarray, bool]:
+        """Shortest path on the sketch, and whether the current path runs into what the robot has seen.
+
+        Planned around the remembered returns when it can, on the drawing
+        alone when that fails, and where a drawn passage is too narrow for the
+        lethal radius, on the ink alone.
+        """
+        seen = self._seen_planner(t) if self.config.seen_memory_s > 0 else None
+        if seen is not None:
+            try:
+                path = seen.plan(xy, self._goal.position)
+                return path, self._runs_into(seen, xy)
+            except NoRoute:
+                pass
+        try:
+            return self._planner.plan(xy, self._goal.position), False
+        except NoRoute:
+            if self._thin_planner is None:
+                self._thin_planner = GridPlanner(
+                    self._planner.grid, 0.0, GridPlannerConfig(inflation_radius=self.config.sketch_inflation)
+                )
+            return self._thin_planner.plan(xy, self._goal.position), False
+
+    def _runs_into(self, planner: GridPlanner, xy: np.ndarray) -> bool:
+        """Whether the current path, within the window ahead, crosses a cell ``planner`` finds lethal."""
+        if self._path is None:
+            return False
+        ahead = self._path[self._progress :]
+        near = ahead[np.hypot(*(ahead - xy).T) <= self.config.rho]
+        if len(near) < 2:
+            return False
+        rc = planner.grid.geometry.world_to_cell(near[1:])
+        ok = np.all((rc >= 0) & (rc < np.array(planner.grid.shape)), axis=1)
+        return bool(np.any(planner.lethal[rc[ok, 0], rc[ok, 1]]))
+
+    def _keep_path(self, new: np.ndarray, pose: np.ndarray) -> bool:
+        """Hysteresis: keep the current path unless the new one is clearly shorter or the robot left it."""
+        old = self._path
+        if old is None or _distance_to_polyline(pose[:2], old) > self.config.replan_deviation:
+            return False
+        i = self._closest(old, pose[:2])
+        rest = float(np.sum(np.hypot(*np.diff(old[i:], axis=0).T))) + float(np.hypot(*(old[i] - pose[:2])))
+        length = float(np.sum(np.hypot(*np.diff(new, axis=0).T)))
+        return length >= (1.0 - self.config.path_switch_gain) * rest
+
+    def _closest(self, path: np.ndarray, xy: np.ndarray) -> int:
+        """Index of the path vertex nearest ``xy`` at or after the progress so far (a path may double back)."""
+        ahead = path[self._progress :]
+        k = self._progress + int(np.argmin(np.hypot(*(ahead - xy).T)))
+        self._progress = k
+        return k
+
     def _plan_local(self, obs: Observation, est: np.ndarray) -> None:
         """Local target in the window, brought to ``base_link`` through the local scale; path on the scan."""
         pose = est[:3]
-        i = local_target(self._path, pose[:2], self.config.rho)
-        target_map = self._path[i]
-        self._local_target = target_map
-        target_base = self.map_to_base(target_map[None, :], est)[0]
+        ahead = self._path[self._closest(self._path, pose[:2]) :]
+        i = local_target(ahead, pose[:2], self.config.rho)
+        self._local_target = ahead[i]
+        # The target, then the waypoints before it back to the robot: the first the scan shows room for is used.
+        target_base = self.map_to_base(ahead[i::-1][:: max(1, int(round(0.25 / self._step(ahead))))], est)
         if obs.scan is not None:
             scan = obs.scan
             r = np.where(np.isfinite(scan.ranges), scan.ranges, scan.range_max)
@@ -245,14 +388,34 @@ class SketchNavigator(Navigator):
             )
         else:
             ends, hit = np.zeros((0, 2)), np.zeros(0, dtype=bool)
+        old = None
+        if self._local_path is not None and self._local_failures == 0:
+            old = transform_points(relative(obs.odom, self._local_odom), self._local_path)
+            k = int(np.argmin(np.hypot(*old.T)))
+            old = np.vstack([np.zeros(2), old[k + 1 :]])
         try:
-            self._local_path = self._local.plan(ends, hit, target_base)
+            new = self._local.plan(ends, hit, target_base)
             self._local_failures = 0
+            # Hysteresis: a new path that goes round the other side of something for about the same cost would
+            # make the robot turn back and forth; the old one stays while it is clear and not much dearer.
+            if (
+                old is not None
+                and len(old) >= 2
+                and float(np.hypot(*(old[-1] - new[-1]))) < 0.5
+                and self._local.path_cost(old) <= (1.0 + self.config.path_switch_gain) * self._local.path_cost(new)
+            ):
+                new = old
+            self._local_path = new
         except NoRoute:
             self._local_failures += 1
-            self._local_path = np.vstack([np.zeros(2), target_base])
+            self._local_path = np.vstack([np.zeros(2), target_base[0]])
         self._local_odom = np.asarray(obs.odom, dtype=np.float64).copy()
         self._follower.reset()
+
+    @staticmethod
+    def _step(path: np.ndarray) -> float:
+        """Typical spacing [sketch m] of the path's waypoints."""
+        return float(np.median(np.hypot(*np.diff(path, axis=0).T))) if len(path) > 1 else 1.0
 
     def map_to_base(self, points_map: np.ndarray, est: np.ndarray | None = None) -> np.ndarray:
         """Sketch points ``(N, 2)`` to ``base_link`` [m] through the estimated local scale."""

@@ -25,7 +25,7 @@ from toponav.planning import _sketch_local_kernels as K
 from toponav.planning.grid_search import astar_grid
 
 
-def local_target(path, position, rho: float) -> int:
+def local_target(path, position, rho: float, *, contiguous: bool = True) -> int:
     """Index of the local target: the farthest waypoint of ``path`` inside the window.
 
     Parameters
@@ -36,6 +36,12 @@ def local_target(path, position, rho: float) -> int:
         ``(2,)`` the robot's position [m], same frame.
     rho
         Window radius [m].
+    contiguous
+        Consider only the waypoints before the path first leaves the window.
+        The paper takes every waypoint inside it; where the path goes round a
+        thin wall and comes back into the window behind it, that target lies
+        through the wall, and the robot dithers between it and the way round.
+        False gives the paper's rule as written.
 
     Returns
     -------
@@ -53,6 +59,11 @@ def local_target(path, position, rho: float) -> int:
     inside = d <= rho
     if not inside.any():
         return int(np.argmin(d))
+    if contiguous:
+        first = int(np.argmax(inside))
+        out = np.flatnonzero(~inside[first:])
+        if len(out):
+            inside[first + int(out[0]) :] = False
     masked = np.where(inside, d, -1.0)
     return int(np.argmax(masked))  # argmax returns the first maximum
 
@@ -159,7 +170,13 @@ class ScanGridPlanner:
         return cost, origin
 
     def plan(self, endpoints, hits, target) -> np.ndarray:
-        """Path ``(K, 2)`` [m] in ``base_link`` from the robot (origin) to ``target`` ``(2,)``.
+        """Path ``(K, 2)`` [m] in ``base_link`` from the robot (origin) to ``target``.
+
+        ``target`` is a point ``(2,)``, or candidates ``(K, 2)`` in order of
+        preference: the first one the robot fits on is taken (so a global
+        waypoint that the scan shows inside a wall gives way to the one before
+        it along the path), and only when none fits is the first snapped to the
+        nearest free cell.
 
         Raises
         ------
@@ -170,16 +187,48 @@ class ScanGridPlanner:
         """
         cfg = self.config
         res = cfg.resolution
-        tgt = np.asarray(target, dtype=np.float64)[:2]
-        half = max(float(np.max(np.abs(tgt))) + cfg.margin, cfg.margin + self.robot_radius)
+        cands = np.asarray(target, dtype=np.float64).reshape(-1, 2)
+        half = max(float(np.max(np.abs(cands[0]))) + cfg.margin, cfg.margin + self.robot_radius)
         cost, origin = self.cost_grid(endpoints, hits, half)
         n = cost.shape[0]
         start = self._snap(cost, np.floor((np.zeros(2) - origin) / res).astype(np.int64)[::-1], "robot")
-        goal = self._snap(cost, np.clip(np.floor((tgt - origin) / res).astype(np.int64)[::-1], 0, n - 1), "target")
+        rc = np.floor((cands - origin) / res).astype(np.int64)[:, ::-1]
+        inside = np.all((rc >= 0) & (rc < n), axis=1)
+        fits = np.zeros(len(cands), dtype=bool)
+        fits[inside] = np.isfinite(cost[rc[inside, 0], rc[inside, 1]])
+        if fits.any():
+            goal = tuple(int(v) for v in rc[int(np.argmax(fits))])
+        else:
+            goal = self._snap(cost, np.clip(rc[0], 0, n - 1), "target")
         cells = astar_grid(cost, start, goal)
         path = (cells[:, ::-1] + 0.5) * res + origin
         path[0] = 0.0
         return path
+
+    def path_cost(self, path) -> float:
+        """Cost of a path ``(K, 2)`` [m] in ``base_link`` on the last cost grid.
+
+        The integral of cell cost over its length: ``inf`` where it crosses a
+        lethal cell, ``unseen_cost`` per metre outside the grid.
+        """
+        if self.last_cost is None:
+            raise ConfigError("path_cost needs a cost grid: call plan() or cost_grid() first")
+        p = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+        if len(p) < 2:
+            return 0.0
+        res = self.config.resolution
+        seg = np.diff(p, axis=0)
+        length = np.hypot(*seg.T)
+        k = np.maximum(np.ceil(length / (0.5 * res)).astype(int), 1)
+        t = np.concatenate([np.arange(n) / n for n in k])
+        i = np.repeat(np.arange(len(seg)), k)
+        pts = p[i] + seg[i] * t[:, None]
+        rc = np.floor((pts - self.last_origin) / res).astype(np.int64)[:, ::-1]
+        n = self.last_cost.shape[0]
+        inside = np.all((rc >= 0) & (rc < n), axis=1)
+        cell = np.full(len(rc), self.config.unseen_cost)
+        cell[inside] = self.last_cost[rc[inside, 0], rc[inside, 1]]
+        return float(np.sum(cell * np.repeat(length / k, k)))
 
     def _snap(self, cost: np.ndarray, rc: np.ndarray, what: str) -> tuple[int, int]:
         r, c = int(rc[0]), int(rc[1])
