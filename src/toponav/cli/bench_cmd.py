@@ -4,6 +4,8 @@
 
     toponav bench perf [--quick] [--only raycast,mcl,...] [--json OUT] [--markdown OUT.md]
     toponav bench sketch [--worlds office-loop,willow-garage] [--trials 10] [--quick] [--out DIR] [--json OUT]
+    toponav bench floorplan [--worlds hospital-section,...] [--trials 10] [--quick] [--workers N] [--out DIR]
+                            [--json OUT] [--data ../shared/data]
 
 Peers come from the ``bench`` extra (``pip install -e ".[bench]"``, see
 docs/performance.md); a missing one leaves its rows marked "peer not
@@ -199,3 +201,117 @@ def sketch(
 
         atomic_write_text(json_out, json.dumps(doc, indent=2) + "\n")
     console.print(f"wrote {escape(str(out / 'sketch_bench.json'))} and figures under {escape(str(out))}")
+
+
+def floorplan_table(doc: dict) -> Table:
+    """Method x route: leg and route success, mean time and path length of the routes, failures by reason."""
+    table = Table(title="toponav bench floorplan · topometric vs metric on the plan", show_lines=False)
+    for col, just in (
+        ("world", "left"),
+        ("route", "left"),
+        ("length", "right"),
+        ("junct.", "right"),
+        ("method", "left"),
+        ("trials", "right"),
+        ("legs ok", "right"),
+        ("routes ok", "right"),
+        ("mean time", "right"),
+        ("mean path", "right"),
+        ("failures by reason", "left"),
+    ):
+        table.add_column(col, justify=just, overflow="fold")
+    last = None
+    for r in doc["summary"]:
+        info = doc["worlds"][r["world"]]["routes"][r["route"]]
+        if last is not None and last != (r["world"], r["route"]):
+            table.add_section()
+        last = (r["world"], r["route"])
+        fails = ", ".join(f"{k} {v}" for k, v in r["failures_by_reason"].items()) or "-"
+        table.add_row(
+            escape(r["world"]),
+            escape(r["route"]),
+            f"{info['length_m']:.0f} m",
+            str(info["junctions"]),
+            escape(r["method"]),
+            str(r["trials"]),
+            f"{100 * r['leg_success_rate']:.0f} % of {r['legs']}",
+            f"{100 * r['route_success_rate']:.0f} %",
+            "-" if r["mean_time_s"] is None else f"{r['mean_time_s']:.0f} s",
+            "-" if r["mean_path_length_m"] is None else f"{r['mean_path_length_m']:.0f} m",
+            escape(fails),
+        )
+    return table
+
+
+@bench_app.command()
+def floorplan(
+    out: Annotated[Path, typer.Option("--out", help="Folder for the worlds, scenarios, figures and JSON.")] = Path(
+        "toponav-bench-floorplan"
+    ),
+    data: Annotated[
+        Path | None, typer.Option("--data", help="The shared data folder (real plans); default ../shared/data.")
+    ] = None,
+    worlds: Annotated[
+        str | None,
+        typer.Option("--worlds", help="Comma-separated: hospital-section, office-loop, office-comb, office-open."),
+    ] = None,
+    trials: Annotated[int, typer.Option("--trials", help="Trials per route and method.")] = 10,
+    quick: Annotated[
+        bool, typer.Option("--quick", help="Smoke size: 1 trial of the first route's first 2 legs per world.")
+    ] = False,
+    methods: Annotated[str, typer.Option("--methods", help="Comma-separated methods.")] = "topometric,metric",
+    people: Annotated[int | None, typer.Option("--people", help="People per world (default: the world's own).")] = None,
+    workers: Annotated[int | None, typer.Option("--workers", help="Worker processes (default: all cores).")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the worlds' perturbations.")] = 0,
+    success_radius: Annotated[
+        float, typer.Option("--success-radius", help="Goal radius [m] in the world frame.")
+    ] = 1.0,
+    json_out: Annotated[Path | None, typer.Option("--json", help="Also write the results JSON here.")] = None,
+) -> None:
+    """The floor-plan paper's experiment: `topometric` beside `metric` on plans the buildings differ from."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from toponav.core.fileio import atomic_write_text
+    from toponav.eval.floorplan_bench import DEFAULT_WORLDS, WORLDS, BenchConfig, run_bench, write_figures
+
+    names = tuple(w.strip() for w in worlds.split(",") if w.strip()) if worlds else DEFAULT_WORLDS
+    routes = None
+    if quick:
+        routes = {w: dict(list(WORLDS[w].routes.items())[:1]) for w in names if w in WORLDS}
+    cfg = BenchConfig(
+        worlds=names,
+        methods=tuple(m.strip() for m in methods.split(",") if m.strip()),
+        trials=1 if quick else trials,
+        routes=routes,
+        max_legs=2 if quick else None,
+        workers=workers,
+        seed=seed,
+        data_dir=data,
+        people=people,
+        success_radius=success_radius,
+    )
+    with Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console
+    ) as progress:
+        task = progress.add_task("preparing worlds", total=None)
+
+        def started(total: int) -> None:
+            progress.update(task, total=total, description="trials")
+
+        def ended(label: str) -> None:
+            progress.update(task, advance=1, description=escape(label))
+
+        run = run_bench(cfg, out, on_start=started, on_trial=ended)
+    wide = console if console.is_terminal else Console(width=170)
+    wide.print(floorplan_table(run.doc))
+    for r in run.doc["per_world"]:
+        console.print(
+            f"{escape(r['world'])} · {escape(r['method'])}: {100 * r['leg_success_rate']:.1f} % of"
+            f" {r['legs']} legs, {100 * r['route_success_rate']:.0f} % of {r['trials']} routes"
+        )
+    text = json.dumps(run.doc, indent=1) + "\n"
+    atomic_write_text(out / "floorplan_bench.json", text)
+    if json_out is not None:
+        atomic_write_text(json_out, text)
+    pngs = write_figures(run, out)
+    console.print(f"wrote {escape(str(out / 'floorplan_bench.json'))} and {len(pngs)} figures under {escape(str(out))}")

@@ -45,7 +45,9 @@ class TrialResult:
     ``truth`` is ``(K, 3)`` ``T_world_base`` per step; ``estimate`` is ``(K, 3)``
     ``T_map_base`` (NaN where the navigator had none); ``task_index`` ``(K,)``
     tells which task each step belonged to; ``traces`` holds the navigator's
-    per-step scalars (:meth:`~toponav.navigation.base.Navigator.trace`), ``(K,)`` each.
+    per-step scalars (:meth:`~toponav.navigation.base.Navigator.trace`), ``(K,)`` each;
+    ``people`` is ``(K, N, 2)``, the positions [m] of the scenario's N people per
+    step (``(0, 0, 2)`` without people).
     """
 
     seed: int
@@ -55,6 +57,7 @@ class TrialResult:
     task_index: np.ndarray
     snapshots: list[Snapshot] = field(default_factory=list)
     collisions: list[tuple[float, float, float]] = field(default_factory=list)
+    people: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))
     traces: dict[str, np.ndarray] = field(default_factory=dict)
 
 
@@ -76,7 +79,7 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
     """
     world = world if world is not None else World(scenario.world)
     sim_rng, nav_rng = spawn_rngs(seed, 2)
-    sim = Simulator(world, scenario.robot, scenario.start_world, sim_rng, dt=scenario.dt)
+    sim = Simulator(world, scenario.robot, scenario.start_world, sim_rng, dt=scenario.dt, people=scenario.people)
     nav = make_navigator(scenario.method, scenario.robot, scenario.params, nav_rng)
 
     truth: list[np.ndarray] = []
@@ -172,6 +175,7 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
         task_index=np.array(task_of_step, dtype=np.int32),
         snapshots=snapshots,
         collisions=list(sim.collisions),
+        people=sim.people_trajectory[1:] if sim.crowd is not None else np.zeros((0, 0, 2)),
         traces={k: np.array(v, dtype=np.float64) for k, v in traces.items()},
     )
 
@@ -232,7 +236,7 @@ def warm_up(scenario: Scenario) -> None:
     """Run a few closed-loop steps of the scenario's first trial, discarding the result."""
     world = World(scenario.world)
     sim_rng, nav_rng = spawn_rngs(0, 2)
-    sim = Simulator(world, scenario.robot, scenario.start_world, sim_rng, dt=scenario.dt)
+    sim = Simulator(world, scenario.robot, scenario.start_world, sim_rng, dt=scenario.dt, people=scenario.people)
     nav = make_navigator(scenario.method, scenario.robot, scenario.params, nav_rng)
     nav.reset(scenario.prior, scenario.start_hint, scenario.goal(scenario.tasks[0]))
     for _ in range(3):

@@ -23,6 +23,7 @@ from toponav.io.ros_map import load_ros_map
 from toponav.maps.grid import OccupancyGrid
 from toponav.navigation import NAVIGATORS
 from toponav.navigation.base import Goal, Prior, StartHint, build_config
+from toponav.sim.people import PeopleConfig
 
 PRIOR_KINDS = ("floorplan", "sketch", "grid", "teach")
 
@@ -111,8 +112,26 @@ class RobotModel(_Model):
         )
 
 
+class PeopleModel(_Model):
+    count: int = Field(0, ge=0)
+    speed: tuple[float, float] = (0.5, 1.0)
+    radius: float = Field(0.25, gt=0)
+    yield_gap: float = Field(0.75, ge=0)
+
+    @field_validator("speed")
+    @classmethod
+    def _speed_range(cls, v):
+        if not 0 < v[0] <= v[1]:
+            raise ValueError("expected [lo, hi] with 0 < lo <= hi [m/s]")
+        return v
+
+    def config(self) -> PeopleConfig:
+        return PeopleConfig(count=self.count, speed=tuple(self.speed), radius=self.radius, yield_gap=self.yield_gap)
+
+
 class WorldModel(_Model):
     map: str
+    people: PeopleModel | None = None
 
 
 class PriorModel(_Model):
@@ -194,7 +213,8 @@ class Scenario:
     """A validated scenario with its maps loaded.
 
     ``start_world`` is the true start pose ``T_world_base``; ``start_hint`` is
-    what the navigator is told (map frame).
+    what the navigator is told (map frame). ``people`` is who walks in the
+    world (None: nobody).
     """
 
     name: str
@@ -215,6 +235,7 @@ class Scenario:
     dt: float
     same_frame: bool
     extras: dict[str, Any] = field(default_factory=dict)
+    people: PeopleConfig | None = None
 
     def goal(self, task: str) -> Goal:
         """The navigator's view of a task: the place's prior-frame position."""
@@ -420,6 +441,7 @@ def scenario_from_model(model: ScenarioModel, path: Path, *, check_places: bool 
         success_radius=model.success_radius,
         dt=model.dt,
         same_frame=same_frame,
+        people=model.world.people.config() if model.world.people and model.world.people.count > 0 else None,
     )
 
 

@@ -19,7 +19,8 @@ Algorithm 2 of cognitive navigation using a floor plan, with a laser:
 - **Local motion**: the dynamic window toward the chosen exit (or toward the
   next guide point when no exit fits its direction, and toward the goal on
   the final approach), which keeps the motion collision free among
-  obstacles the plan lacks.
+  obstacles the plan lacks; a robot wedged where no forward arc is
+  admissible (a door jamb met at an angle) backs up a little first.
 
 The topometric map is built from the plan grid in :meth:`reset`
 (:func:`~toponav.topology.build_floorplan.build_floorplan_topomap`), or
@@ -93,6 +94,13 @@ class TopometricConfig:
         See ``recovery_after_s``.
     stuck_timeout_s
         The task fails with ``stuck`` when the estimate has not moved 0.25 m for this long [s].
+    backoff_after_s, backoff_s, backoff_speed, max_backoffs
+        A robot wedged against a door jamb or a corner finds no admissible
+        forward arc, and the dynamic window does not reverse: when the
+        estimate has not moved 0.1 m for ``backoff_after_s`` [s], the robot
+        backs straight up at ``backoff_speed`` [m/s] for ``backoff_s`` [s]
+        (along the way it came, and only while the scan shows nothing
+        behind it), at most ``max_backoffs`` times per goal.
     exits, scan_match, dwa
         Settings of the exit detector, the scan matcher and the dynamic
         window (whose preferred command passes through with 0.12 m of
@@ -117,6 +125,10 @@ class TopometricConfig:
     recovery_after_s: float = 8.0
     recovery_gain: float = 1.5
     stuck_timeout_s: float = 20.0
+    backoff_after_s: float = 5.0
+    backoff_s: float = 1.5
+    backoff_speed: float = 0.15
+    max_backoffs: int = 3
     exits: ExitConfig = ExitConfig()
     scan_match: ScanMatcherConfig = ScanMatcherConfig()
     dwa: DWAConfig = DWAConfig(pass_through_clearance=0.12, safety_margin=0.02)
@@ -125,13 +137,15 @@ class TopometricConfig:
         for name in (
             "node_radius", "guide_spacing", "guide_lookahead", "evidence_period_s", "match_period_s",
             "max_exit_cost", "max_exit_distance", "final_approach", "goal_tolerance", "stuck_timeout_s",
-            "recovery_after_s", "recovery_gain",
+            "recovery_after_s", "recovery_gain", "backoff_after_s", "backoff_s", "backoff_speed",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and v > 0 and math.isfinite(v)):
                 raise ConfigError(f"{name} must be positive, got {v!r}")
         if not self.min_exit_distance >= 0:
             raise ConfigError(f"min_exit_distance must be >= 0, got {self.min_exit_distance!r}")
+        if not (isinstance(self.max_backoffs, int) and self.max_backoffs >= 0):
+            raise ConfigError(f"max_backoffs must be an integer >= 0, got {self.max_backoffs!r}")
         if not (isinstance(self.evidence_scans, int) and self.evidence_scans >= 1):
             raise ConfigError(f"evidence_scans must be an integer >= 1, got {self.evidence_scans!r}")
         if self.max_speed is not None and not self.max_speed > 0:
@@ -199,6 +213,14 @@ class TopometricNavigator(Navigator):
         self._recovery_until: float | None = None
         self._recoveries = 0
         self._unsticks = 0
+        self._backoffs = 0
+        self._reset_backoff()
+
+    def _reset_backoff(self) -> None:
+        self._still_xy: np.ndarray | None = None
+        self._still_t = 0.0
+        self._backoff_until: float | None = None
+        self._goal_backoffs = 0
 
     # -- lifecycle -----------------------------------------------------------------
     def reset(self, prior: Prior, start: StartHint, goal: Goal) -> None:
@@ -227,6 +249,7 @@ class TopometricNavigator(Navigator):
         self._watchdog.reset()
         self._best_progress = -np.inf
         self._recovery_until = None
+        self._reset_backoff()
         est = self._est if self._est is not None else self._start_pose
         start_id = self.topomap.nearest_node(est[:2])
         places = self.topomap.places
@@ -267,6 +290,9 @@ class TopometricNavigator(Navigator):
             self._status = NavStatus.failed(self._watchdog.reason())
             return self._stop()
 
+        back = self._backoff(obs, est)
+        if back is not None:
+            return back
         m = self._tracker.update(est[:2])
         self._watch_progress(obs.t)
         self._prev_node = self._path.nodes[self._tracker.previous_node()]
@@ -279,6 +305,51 @@ class TopometricNavigator(Navigator):
         cmd = self._unstick(cmd, target)
         self._last_cmd = cmd
         return cmd
+
+    def _backoff(self, obs: Observation, est: np.ndarray) -> Command | None:
+        """Back up out of a wedge (see ``backoff_*`` in the config): the reverse command, or None."""
+        cfg = self.config
+        if self._backoff_until is not None:
+            if obs.t < self._backoff_until and self._rear_clear(obs):
+                self._last_cmd = Command(-cfg.backoff_speed, 0.0)
+                return self._last_cmd
+            self._backoff_until = None
+            self._still_xy, self._still_t = est[:2].copy(), obs.t
+            # The dynamic window plans forward from a standstill.
+            self._last_cmd = Command()
+            return None
+        if self._still_xy is None or float(np.hypot(*(est[:2] - self._still_xy))) > 0.1:
+            self._still_xy, self._still_t = est[:2].copy(), obs.t
+            return None
+        if (
+            obs.t - self._still_t > cfg.backoff_after_s
+            and self._goal_backoffs < cfg.max_backoffs
+            and self._rear_clear(obs)
+        ):
+            self._backoff_until = obs.t + cfg.backoff_s
+            self._goal_backoffs += 1
+            self._backoffs += 1
+            self._last_cmd = Command(-cfg.backoff_speed, 0.0)
+            return self._last_cmd
+        return None
+
+    def _rear_clear(self, obs: Observation) -> bool:
+        """Whether the scan shows nothing in the strip the robot sweeps backing up ``backoff_s``.
+
+        A post straight behind, in the lidar's blind sector, goes unseen: the
+        robot backs up along the way it came, where it just was.
+        """
+        if obs.scan is None:
+            return False
+        pts = obs.scan.points_base()
+        r = self.robot.radius
+        reach = r + self.config.backoff_speed * self.config.backoff_s + 0.15
+        x, y = pts[:, 0], pts[:, 1]
+        # The strip itself, and the rearmost beams: a lidar of less than 360 deg does not see straight
+        # back, but a wall behind shows at the edges of its field of view.
+        rear = np.abs(np.arctan2(y, x)) > 2.1
+        behind = (x < 0.0) & (x > -reach) & ((np.abs(y) < r + 0.08) | (rear & (np.abs(y) < 1.2 * reach)))
+        return not bool(behind.any())
 
     def _localize(self, obs: Observation, odom: np.ndarray, est: np.ndarray) -> np.ndarray:
         """Accumulate evidence; inside a node region, correct the pose by scan matching."""
@@ -421,4 +492,5 @@ class TopometricNavigator(Navigator):
             "guide_steps": float(self._guide_steps),
             "recoveries": float(self._recoveries),
             "unsticks": float(self._unsticks),
+            "backoffs": float(self._backoffs),
         }

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from toponav.core.se2 import compose
 from toponav.core.types import LaserScan, LidarSpec
 from toponav.sim._lidar_kernels import corrupt
 from toponav.sim.world import World
@@ -15,7 +16,8 @@ class LidarSim:
     The true range of each beam comes from raycasting the world's solid cells
     with :class:`toponav.maps.raycast.Raycaster` (``max_range`` when nothing is
     hit within range; a ray leaving the grid hits nothing, so give worlds a
-    solid or unknown border, as the generated ones have). A beam that hits something gets
+    solid or unknown border, as the generated ones have), and from the people
+    of ``crowd`` when it is given. A beam that hits something gets
     Gaussian noise of standard deviation ``range_noise`` and is clipped to
     ``[min_range, max_range]``; then, independently per beam, it spuriously
     reads ``max_range`` with probability ``max_range_prob`` and drops out
@@ -31,9 +33,11 @@ class LidarSim:
         The ground truth.
     rng
         Source of the noise.
+    crowd
+        People (:class:`~toponav.sim.people.Crowd`) the beams also hit; None: nobody.
     """
 
-    def __init__(self, spec: LidarSpec, world: World, rng: np.random.Generator) -> None:
+    def __init__(self, spec: LidarSpec, world: World, rng: np.random.Generator, crowd=None) -> None:
         self.spec = spec
         self.world = world
         self.rng = rng
@@ -43,12 +47,18 @@ class LidarSim:
         self.T_base_laser.setflags(write=False)
         self._raycaster = world.raycaster
         self._n = int(spec.beams)
+        self.crowd = crowd
 
     def true_ranges(self, T_world_base) -> np.ndarray:
         """Noise-free ranges ``(beams,)`` [m] from ``T_world_base`` ``(3,)``; ``max_range`` on no hit."""
         pose = np.asarray(T_world_base, dtype=np.float64).reshape(1, 3)
         r = self._raycaster.cast_poses(pose, self.angles, self.spec.max_range, self.T_base_laser)
-        return np.array(r, dtype=np.float64).reshape(self._n)
+        r = np.array(r, dtype=np.float64).reshape(self._n)
+        if self.crowd is not None and len(self.crowd):
+            T_world_laser = compose(pose[0], self.T_base_laser)
+            hits = self.crowd.cast(T_world_laser[:2], T_world_laser[2] + self.angles, self.spec.max_range)
+            np.minimum(r, hits, out=r)
+        return r
 
     def scan(self, T_world_base) -> LaserScan:
         """One noisy scan from the true pose ``T_world_base`` ``(3,)``."""

@@ -9,6 +9,7 @@ from toponav.core.types import Command, Observation, RobotSpec
 from toponav.sim.camera import CameraSim
 from toponav.sim.lidar import LidarSim
 from toponav.sim.odometry import WheelOdometry
+from toponav.sim.people import Crowd, CrowdedWorld, PeopleConfig
 from toponav.sim.robot import DiffDriveRobot
 from toponav.sim.world import World
 
@@ -22,7 +23,11 @@ class Simulator:
     odometry or lidar noise. The same ``rng`` seed gives the same run.
     When ``robot_spec.camera`` is set, observations carry an ``image``
     rendered by :class:`~toponav.sim.camera.CameraSim` (its camera model is
-    :attr:`camera_model`).
+    :attr:`camera_model`). With ``people`` (a count above 0), people walk in
+    the world (:class:`~toponav.sim.people.Crowd`): the lidar sees them, the
+    robot collides with them (the camera does not render them). Their stream
+    is spawned after the camera's, and only then, so a run without people
+    draws exactly the numbers it drew before people existed.
 
     Parameters
     ----------
@@ -41,6 +46,8 @@ class Simulator:
         the other observations carry ``scan=None``.
     image_every
         Likewise for camera images (when the robot has a camera).
+    people
+        People walking in the world; None or a count of 0: nobody.
 
     Raises
     ------
@@ -57,6 +64,7 @@ class Simulator:
         dt: float = 0.1,
         scan_every: int = 1,
         image_every: int = 1,
+        people: PeopleConfig | None = None,
     ) -> None:
         if not dt > 0.0:
             raise ConfigError(f"simulator dt must be positive, got {dt!r}")
@@ -69,16 +77,26 @@ class Simulator:
         self.dt = float(dt)
         self.scan_every = int(scan_every)
         odom_rng, lidar_rng = rng.spawn(2)
-        self.robot = DiffDriveRobot(robot_spec, world, start_pose)
-        self.odometry = WheelOdometry(robot_spec.odom_alphas, odom_rng)
-        self.odometry.reset(self.robot.xyt)
-        self.lidar = LidarSim(robot_spec.lidar, world, lidar_rng)
         # Spawned after the first two, so the odometry and lidar streams are the same with or without a camera.
         (camera_rng,) = rng.spawn(1)
+        self.crowd: Crowd | None = None
+        body_world = world
+        if people is not None and people.count > 0:
+            # Spawned last, and only with people: runs without them keep every stream.
+            (people_rng,) = rng.spawn(1)
+            self.crowd = Crowd(people, world, people_rng, np.asarray(start_pose, dtype=np.float64)[:2])
+            body_world = CrowdedWorld(world, self.crowd)
+        self.robot = DiffDriveRobot(robot_spec, body_world, start_pose)
+        self.odometry = WheelOdometry(robot_spec.odom_alphas, odom_rng)
+        self.odometry.reset(self.robot.xyt)
+        self.lidar = LidarSim(robot_spec.lidar, world, lidar_rng, crowd=self.crowd)
         self.image_every = int(image_every)
         self.camera: CameraSim | None = None
         if robot_spec.camera is not None:
             self.camera = CameraSim(robot_spec.camera, world, camera_rng)
+        self._people_traj: list[np.ndarray] = []
+        if self.crowd is not None:
+            self._people_traj.append(self.crowd.positions.copy())
         self._k = 0
         self._traj: list[tuple[float, float, float]] = [self.robot.xyt]
         self._obs: Observation | None = None
@@ -124,6 +142,13 @@ class Simulator:
         return np.array(self._traj, dtype=np.float64)
 
     @property
+    def people_trajectory(self) -> np.ndarray:
+        """``(K + 1, N, 2)`` positions [m] of the N people at every step (``(0, 0, 2)`` without people)."""
+        if not self._people_traj:
+            return np.zeros((0, 0, 2))
+        return np.array(self._people_traj, dtype=np.float64)
+
+    @property
     def camera_model(self):
         """The camera model (:mod:`toponav.vision.camera_model`), or None without a camera."""
         return None if self.camera is None else self.camera.model
@@ -139,9 +164,12 @@ class Simulator:
         return self._obs
 
     def step(self, cmd: Command) -> None:
-        """Apply ``cmd`` for one ``dt``: move the robot, update the odometry."""
+        """Apply ``cmd`` for one ``dt``: move the robot, then the people; update the odometry."""
         self.robot.step(cmd, self.dt)
         pose = self.robot.xyt
+        if self.crowd is not None:
+            self.crowd.step(self.dt, pose, self.robot_spec.radius)
+            self._people_traj.append(self.crowd.positions.copy())
         self.odometry.update(pose)
         self._traj.append(pose)
         self._k += 1
