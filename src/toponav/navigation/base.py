@@ -19,6 +19,7 @@ import numpy as np
 
 from toponav.core.errors import ConfigError, UnknownPlace
 from toponav.core.registry import Registry
+from toponav.core.se2 import distance
 from toponav.core.types import Command, NavStatus, Observation, RobotSpec
 from toponav.maps.grid import OccupancyGrid
 
@@ -155,6 +156,25 @@ class StuckWatchdog:
 
     def reason(self) -> str:
         return f"stuck: has not moved {self.min_motion:.2f} m in {self.timeout_s:.0f} s"
+
+
+def distance_to_polyline(p: np.ndarray, path: np.ndarray) -> float:
+    """Distance [m] from point ``p`` ``(2,)`` to the polyline ``path`` ``(M, 2)``."""
+    if len(path) == 1:
+        return float(distance(p, path[0]))
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0, 1)
+    proj = a + t[:, None] * ab
+    return float(np.min(np.hypot(*(proj - p).T)))
+
+
+def replan_due(path: np.ndarray | None, pose, since_s: float, period_s: float, deviation: float) -> bool:
+    """Whether a path follower should replan: no path yet, ``period_s`` since the last plan, or the
+    estimate ``pose`` (at least ``(2,)``) strayed more than ``deviation`` [m] from ``path``."""
+    if path is None or since_s >= period_s:
+        return True
+    return distance_to_polyline(np.asarray(pose, dtype=np.float64)[:2], path) > deviation
 
 
 NAVIGATORS: Registry[type[Navigator]] = Registry("navigation method")

@@ -18,7 +18,15 @@ from toponav.core.errors import ConfigError, NoRoute
 from toponav.core.se2 import distance, inverse, transform_points
 from toponav.core.types import Command, NavState, NavStatus, Observation, RobotSpec
 from toponav.localization.mcl import MCLConfig, MonteCarloLocalizer
-from toponav.navigation.base import Goal, Navigator, Prior, StartHint, StuckWatchdog, register_navigator
+from toponav.navigation.base import (
+    Goal,
+    Navigator,
+    Prior,
+    StartHint,
+    StuckWatchdog,
+    register_navigator,
+    replan_due,
+)
 from toponav.planning.grid_search import GridPlanner, GridPlannerConfig
 
 
@@ -107,16 +115,6 @@ class MetricConfig:
             recovery_alpha_slow=slow,
             recovery_alpha_fast=fast,
         )
-
-
-def _distance_to_polyline(p: np.ndarray, path: np.ndarray) -> float:
-    if len(path) == 1:
-        return float(distance(p, path[0]))
-    a, b = path[:-1], path[1:]
-    ab = b - a
-    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0, 1)
-    proj = a + t[:, None] * ab
-    return float(np.min(np.hypot(*(proj - p).T)))
 
 
 @register_navigator("metric")
@@ -245,11 +243,8 @@ class MetricNavigator(Navigator):
         return cmd
 
     def _needs_plan(self, t: float, est: np.ndarray) -> bool:
-        if self._path is None:
-            return True
-        if t - self._last_plan_t >= self.config.replan_period_s:
-            return True
-        return _distance_to_polyline(est[:2], self._path) > self.config.replan_deviation
+        cfg = self.config
+        return replan_due(self._path, est, t - self._last_plan_t, cfg.replan_period_s, cfg.replan_deviation)
 
     def _stop(self) -> Command:
         self._last_cmd = Command()

@@ -24,8 +24,16 @@ from toponav.core.types import Command, NavStatus, Observation, RobotSpec
 from toponav.localization.scale_mcl import ScaleMCL, ScaleMCLConfig, scale_scan
 from toponav.maps.grid import OccupancyGrid
 from toponav.maps.sketch import dominant_direction
-from toponav.navigation.base import Goal, Navigator, Prior, StartHint, StuckWatchdog, register_navigator
-from toponav.navigation.metric import _distance_to_polyline
+from toponav.navigation.base import (
+    Goal,
+    Navigator,
+    Prior,
+    StartHint,
+    StuckWatchdog,
+    distance_to_polyline,
+    register_navigator,
+    replan_due,
+)
 from toponav.planning.grid_search import GridPlanner, GridPlannerConfig
 from toponav.planning.sketch_local import ScanGridConfig, ScanGridPlanner, local_target
 
@@ -357,7 +365,7 @@ class SketchNavigator(Navigator):
     def _keep_path(self, new: np.ndarray, pose: np.ndarray) -> bool:
         """Hysteresis: keep the current path unless the new one is clearly shorter or the robot left it."""
         old = self._path
-        if old is None or _distance_to_polyline(pose[:2], old) > self.config.replan_deviation:
+        if old is None or distance_to_polyline(pose[:2], old) > self.config.replan_deviation:
             return False
         i = self._closest(old, pose[:2])
         rest = float(np.sum(np.hypot(*np.diff(old[i:], axis=0).T))) + float(np.hypot(*(old[i] - pose[:2])))
@@ -426,11 +434,8 @@ class SketchNavigator(Navigator):
         return d @ _rot(-e[2]).T
 
     def _needs_plan(self, t: float, pose: np.ndarray) -> bool:
-        if self._path is None:
-            return True
-        if t - self._last_plan_t >= self.config.replan_period_s:
-            return True
-        return _distance_to_polyline(pose[:2], self._path) > self.config.replan_deviation
+        cfg = self.config
+        return replan_due(self._path, pose, t - self._last_plan_t, cfg.replan_period_s, cfg.replan_deviation)
 
     def _stop(self) -> Command:
         self._last_cmd = Command()
