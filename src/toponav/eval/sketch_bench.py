@@ -208,7 +208,19 @@ def _heading(path: np.ndarray, ahead: float = 1.0) -> float:
     return float(math.atan2(p[1] - path[0, 1], p[0] - path[0, 0]))
 
 
-def _scale_errors(sketch: Sketch, truth: np.ndarray, traces: dict[str, np.ndarray], after_m: float) -> list[float]:
+def _true_scales(sketch: Sketch, xy: np.ndarray, phi: float) -> np.ndarray:
+    """True local scales ``(N, 2)`` at world points ``xy`` along the axes a navigator with direction ``phi`` uses.
+
+    The navigator's scale axes follow the sketch's detected dominant direction; when that is a quarter turn
+    off the warp's own axes, its a is the warp's b.
+    """
+    true = sketch.warp.local_scale(xy)
+    return true[:, ::-1] if abs(wrap_angle(2 * (phi - sketch.warp.rotation))) / 2 > np.pi / 4 else true
+
+
+def _scale_errors(
+    sketch: Sketch, phi: float, truth: np.ndarray, traces: dict[str, np.ndarray], after_m: float
+) -> list[float]:
     """Relative errors of the estimated (a, b) against the true local scale, after ``after_m`` of travel."""
     if "scale_a" not in traces or len(truth) < 2:
         return []
@@ -217,12 +229,7 @@ def _scale_errors(sketch: Sketch, truth: np.ndarray, traces: dict[str, np.ndarra
     if not keep.any():
         return []
     est = np.stack([traces["scale_a"], traces["scale_b"]], axis=-1)[keep]
-    true = sketch.warp.local_scale(truth[keep, :2])
-    # The navigator's scale axes follow the sketch's dominant direction; a quarter turn swaps a and b.
-    phi = dominant_direction(sketch.grid)
-    off = abs(wrap_angle(2 * (phi - sketch.warp.rotation))) / 2
-    if off > np.pi / 4:
-        true = true[:, ::-1]
+    true = _true_scales(sketch, truth[keep, :2], phi)
     ok = np.all(np.isfinite(est), axis=1)
     return (np.abs(est[ok] / true[ok] - 1.0)).ravel().tolist()
 
@@ -281,6 +288,7 @@ def run_sketch_bench(
         world_paths = [_world_path(planner, bw.places[a], bw.places[b]) for a, b in legs]
         for spec in sketches:
             sk = synthesize_sketch(world, spec.quality, spec.seed, walls=walls)
+            phi = dominant_direction(sk.grid)  # as the navigator finds it
             sdir = out / bw.name / f"sketch-{spec.label}"
             base = write_sketch_scenario(
                 sdir,
@@ -299,7 +307,7 @@ def run_sketch_bench(
                 "seed": spec.seed,
                 "scenario": str(base),
                 "rotation_deg": math.degrees(sk.warp.rotation),
-                "detected_direction_deg": math.degrees(dominant_direction(sk.grid)),
+                "detected_direction_deg": math.degrees(phi),
             }
             obstacle_pts = islands(sk.grid)
             plan_sketch = GridPlanner(sk.grid, 0.05)
@@ -331,12 +339,12 @@ def run_sketch_bench(
                             drawn = sk.warp.world_to_sketch(tr.truth[:, :2])
                             run.consistent.append(topologically_consistent(drawn, ref, obstacle_pts))
                         if method == "sketch":
-                            run.scale_errors.extend(_scale_errors(sk, tr.truth, tr.traces, 5.0))
+                            run.scale_errors.extend(_scale_errors(sk, phi, tr.truth, tr.traces, 5.0))
                     runs.append(run)
                     if progress:
                         progress(f"{bw.name} {spec.label} {method} {a} -> {b}", trials)
             if figures:
-                _figures(sdir, bw, world, sk, [r for r in runs if r.world == bw.name and r.sketch == spec.label])
+                _figures(sdir, bw, world, sk, phi, [r for r in runs if r.world == bw.name and r.sketch == spec.label])
             # Written after every sketch, so that a long run stopped halfway keeps what it measured.
             doc = _document(runs, sketches_doc, notes, trials)
             atomic_write_text(out / "sketch_bench.json", json.dumps(doc, indent=2) + "\n")
@@ -345,7 +353,9 @@ def run_sketch_bench(
     return doc
 
 
-def _figures(sdir: Path, bw: BenchWorld, world: OccupancyGrid, sk: Sketch, runs: list[PathRun]) -> None:
+def _figures(
+    sdir: Path, bw: BenchWorld, world: OccupancyGrid, sk: Sketch, phi: float, runs: list[PathRun]
+) -> None:
     from toponav.viz.sketch import plot_scale_trace, plot_sketch_runs
 
     for method in {r.method for r in runs}:
@@ -377,16 +387,13 @@ def _figures(sdir: Path, bw: BenchWorld, world: OccupancyGrid, sk: Sketch, runs:
             tr = r.result.trials[0]
             if "scale_a" not in tr.traces or not len(tr.truth):
                 continue
-            n = len(tr.truth)
-            seg_t.append(t0 + 0.1 * np.arange(n))
+            n, dt = len(tr.truth), r.result.scenario.dt
+            seg_t.append(t0 + dt * np.arange(n))
             seg_est.append(np.stack([tr.traces["scale_a"], tr.traces["scale_b"]], axis=-1))
-            seg_true.append(sk.warp.local_scale(tr.truth[:, :2]))
-            t0 += 0.1 * n
+            seg_true.append(_true_scales(sk, tr.truth[:, :2], phi))
+            t0 += dt * n
         if seg_t:
-            phi = dominant_direction(sk.grid)
             true = np.vstack(seg_true)
-            if abs(wrap_angle(2 * (phi - sk.warp.rotation))) / 2 > np.pi / 4:
-                true = true[:, ::-1]
             plot_scale_trace(
                 sdir / "scales.png",
                 t=np.concatenate(seg_t),
