@@ -18,8 +18,10 @@ from toponav.localization.log_localize import (
     ProductFieldConfig,
     ProductFieldModel,
     ScanFit,
+    converged_from,
     convergence_index,
     default_mcl_config,
+    estimate_jumps,
     localize_log,
     noisy_odometry,
     running_median,
@@ -183,6 +185,37 @@ def test_running_median_and_convergence_index():
     assert convergence_index(np.array([0.9, 0.9, 0.5]), 0.8, 1) is None
     assert convergence_index(np.array([np.nan, 0.9]), 0.8, 1) == 1
     assert convergence_index(np.array([np.nan, np.nan]), 0.8, 1) is None
+
+
+def test_estimate_jumps_follow_the_odometry_frame():
+    # A robot driving a curve; the estimate is the odometry moved by a fixed transform (a filter that
+    # has found the robot: no jumps), plus small corrections, plus one 6 m jump along its heading.
+    n = 40
+    odom = np.zeros((n, 3))
+    for i in range(1, n):
+        odom[i] = compose(odom[i - 1], np.array([0.1, 0.0, 0.05]))
+    T = np.array([3.0, -2.0, 1.2])
+    est = compose(T, odom) + np.array([0.02, -0.01, 0.005]) * np.sin(np.arange(n))[:, None]
+    assert estimate_jumps(est, odom).size == 0
+    est[25:] = compose(est[25:], np.array([6.0, 0.0, 0.0]))
+    np.testing.assert_array_equal(estimate_jumps(est, odom), [24])
+    turned = est.copy()
+    turned[10:] = compose(turned[10:], np.array([0.0, 0.0, 0.4]))
+    assert 9 in estimate_jumps(turned, odom, jump_m=0.5, jump_rad=0.3)
+    assert estimate_jumps(est[:1], odom[:1]).size == 0
+
+
+def test_converged_from_counts_after_the_last_jump_and_needs_a_genuine_fit():
+    fit = np.array([0.9, 0.9, 0.9, 0.9, 0.9, 0.9])
+    assert converged_from(fit, 0.8, 1, np.array([], dtype=np.int64)) == 0
+    assert converged_from(fit, 0.8, 1, np.array([1, 3])) == 4
+    assert converged_from(fit, 0.8, 1, np.array([5])) is None  # jumped at the very end
+    # Excused scans (an attainable-adjusted fit) alone do not make convergence: it starts at the first
+    # scan whose own fit reaches the threshold.
+    adjusted = np.full(6, 0.8)
+    genuine = np.array([0.3, 0.4, 0.3, 0.85, 0.5, 0.9])
+    assert converged_from(adjusted, 0.8, 1, np.array([], dtype=np.int64), genuine=genuine) == 3
+    assert converged_from(adjusted, 0.8, 1, np.array([], dtype=np.int64), genuine=np.full(6, 0.5)) is None
 
 
 # -- runs ------------------------------------------------------------------------------

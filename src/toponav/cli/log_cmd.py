@@ -152,6 +152,8 @@ def _summary_table(s: dict, name: str) -> Table:
         if "converged_attainable" in s:
             row("converged (attainable)", s["converged_attainable"])
             row("convergence time, attainable [s]", s["convergence_time_attainable_s"], "{:.1f}")
+        row("estimate jumps", s.get("estimate_jumps"))
+        row("last jump [s]", s.get("last_jump_s"), "{:.1f}")
     row("time per update [ms]", s["time_per_update_ms"], "{:.2f}")
     return table
 

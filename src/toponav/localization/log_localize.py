@@ -18,7 +18,10 @@ Two kinds of logs:
   end points within 2 cells of an occupied cell) and, with global
   initialisation, the log time until the filter has converged: the first
   scan from which the running median (over ``fit_window`` scans) of the fit
-  stays at or above ``fit_threshold`` to the end of the log. A raw log can
+  stays at or above ``fit_threshold`` to the end of the log, and after which
+  the estimate moves with the odometry (:func:`estimate_jumps`: a filter
+  that jumps to another place later had not found the robot, however well
+  its earlier, wrong pose fitted a look-alike part of the map). A raw log can
   also be scored against a corrected log of the same run
   (:meth:`toponav.io.logs.RobotLog.with_reference_from`): the reference then
   has gaps, the log's own odometry drives the filter and the scans with a
@@ -340,6 +343,10 @@ class LogLocalizeConfig:
     fit_radius_cells, fit_threshold, fit_window
         Scan-to-map fit tolerance [cells], convergence threshold, and the
         running-median window [scans] used to decide convergence.
+    jump_m, jump_rad
+        A step whose estimate increment differs from the odometry increment
+        by more than this [m] or [rad] is a jump (:func:`estimate_jumps`);
+        convergence counts from after the last one.
     attainable_search
         For every scan whose fit falls below the threshold, also find the best
         fit within 0.3 m / 0.06 rad of the estimate (:meth:`ScanFit.best_nearby`),
@@ -378,6 +385,8 @@ class LogLocalizeConfig:
     fit_radius_cells: float = 2.0
     fit_threshold: float = 0.8
     fit_window: int = 5
+    jump_m: float = 0.5
+    jump_rad: float = 0.3
     attainable_search: bool = True
     attainable_tol: float = 0.05
     mcl: MCLConfig | None = None
@@ -403,6 +412,8 @@ class LogLocalizeConfig:
             raise ConfigError(f"fit_threshold must be in [0, 1], got {self.fit_threshold!r}")
         if int(self.fit_window) != self.fit_window or self.fit_window < 1:
             raise ConfigError(f"fit_window must be an integer >= 1, got {self.fit_window!r}")
+        if not (self.jump_m > 0.0 and self.jump_rad > 0.0):
+            raise ConfigError(f"jump_m and jump_rad must be positive, got {self.jump_m!r}, {self.jump_rad!r}")
         if self.max_scans is not None and self.max_scans < 1:
             raise ConfigError(f"max_scans must be >= 1, got {self.max_scans!r}")
         if self.mcl is not None and not isinstance(self.mcl, MCLConfig):
@@ -495,6 +506,8 @@ class LogLocalization:
         ``(S,)`` the filter's own convergence flag.
     update_ms
         ``(S,)`` wall time [ms] of the filter step.
+    jumps
+        Scans ``j`` after which the estimate jumped (:func:`estimate_jumps`).
     summary
         JSON-ready figures (see :func:`localize_log`).
     """
@@ -510,6 +523,7 @@ class LogLocalization:
     update_ms: np.ndarray
     odometry: np.ndarray
     attainable: np.ndarray | None = None
+    jumps: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     summary: dict = field(default_factory=dict)
 
     def records(self) -> list[dict]:
@@ -567,6 +581,49 @@ def convergence_index(fit: np.ndarray, threshold: float, window: int) -> int | N
     return k + int(np.argmax(finite_after))
 
 
+def estimate_jumps(estimate, odometry, jump_m: float = 0.5, jump_rad: float = 0.3) -> np.ndarray:
+    """Indices ``j`` where the estimate jumps between scans ``j`` and ``j + 1``.
+
+    Between two scans the estimate should move as the odometry did, up to
+    the corrections a tracking filter makes; a step whose increment (seen
+    from the earlier pose) differs from the odometry's by more than
+    ``jump_m`` in position or ``jump_rad`` in heading is the filter moving to
+    another hypothesis.
+    """
+    E = np.asarray(estimate, dtype=np.float64)
+    O = np.asarray(odometry, dtype=np.float64)
+    if E.shape[0] < 2:
+        return np.zeros(0, dtype=np.int64)
+    de = relative(E[:-1], E[1:])
+    do = relative(O[:-1], O[1:])
+    dd = np.hypot(de[:, 0] - do[:, 0], de[:, 1] - do[:, 1])
+    da = np.abs(wrap_angle(de[:, 2] - do[:, 2]))
+    return np.flatnonzero((dd > jump_m) | (da > jump_rad)).astype(np.int64)
+
+
+def converged_from(fit: np.ndarray, threshold: float, window: int, jumps: np.ndarray, genuine=None) -> int | None:
+    """:func:`convergence_index`, moved past the last of ``jumps`` (see :func:`estimate_jumps`).
+
+    With ``genuine`` (the unadjusted fit, when ``fit`` excuses some scans),
+    the result is moved on to the first scan whose running median of
+    ``genuine`` itself reaches the threshold: excused scans alone never
+    make convergence.
+    """
+    k = convergence_index(fit, threshold, window)
+    if k is None:
+        return None
+    if len(jumps):
+        k = max(k, int(jumps[-1]) + 1)
+    if genuine is not None:
+        med = running_median(genuine, window)
+        ok = np.flatnonzero(np.isfinite(med) & (med >= threshold))
+        ok = ok[ok >= k]
+        if ok.size == 0:
+            return None
+        k = int(ok[0])
+    return k if k < len(fit) else None
+
+
 def _stats(x: np.ndarray) -> dict:
     x = x[np.isfinite(x)]
     if x.size == 0:
@@ -610,8 +667,9 @@ def localize_log(
         ``scans``, ``updates``, ``time_per_update_ms`` (mean wall time of the
         steps that weighed a scan), ``fit_median``, ``fit_p05``, ``converged``,
         ``convergence_scan``, ``convergence_time_s`` (log time from the first
-        scan to the scan from which the fit stays at or above the threshold),
-        and with ``attainable_search`` the same against the attainable fit
+        scan to the scan from which the fit stays at or above the threshold
+        and after the estimate's last jump), ``estimate_jumps``,
+        ``last_jump_s``, and with ``attainable_search`` the same against the attainable fit
         (``converged_attainable``, ``convergence_time_attainable_s``,
         ``scans_map_limited``). On a raw log ``diverged`` means "never
         converged", against the attainable fit when it was searched.
@@ -702,7 +760,9 @@ def localize_log(
         odometry=odom[:n].copy(),
     )
     thr = config.fit_threshold
-    k = convergence_index(fit, thr, config.fit_window)
+    jumps = estimate_jumps(est, odom[:n], config.jump_m, config.jump_rad)
+    res.jumps = jumps
+    k = converged_from(fit, thr, config.fit_window, jumps)
     k_att = k
     if config.attainable_search:
         att = np.full(n, np.nan)
@@ -712,7 +772,7 @@ def localize_log(
         # Where the map allows less than the threshold, ask for what it allows.
         need = np.minimum(att, thr) - config.attainable_tol
         adjusted = np.where(np.isfinite(att) & (fit >= need), thr, fit)
-        k_att = convergence_index(adjusted, thr, config.fit_window)
+        k_att = converged_from(adjusted, thr, config.fit_window, jumps, genuine=fit)
     summary: dict = {
         "log": getattr(log.report, "path", ""),
         "scans": int(n),
@@ -734,6 +794,10 @@ def localize_log(
         "fit_radius_cells": float(config.fit_radius_cells),
         "fit_threshold": float(config.fit_threshold),
         "fit_window": int(config.fit_window),
+        "jump_m": float(config.jump_m),
+        "jump_rad": float(config.jump_rad),
+        "estimate_jumps": int(jumps.size),
+        "last_jump_s": float(res.t[int(jumps[-1]) + 1] - res.t[0]) if jumps.size else None,
         "converged": k is not None,
         "convergence_scan": k,
         "convergence_time_s": None if k is None else float(res.t[k] - res.t[0]),

@@ -111,6 +111,9 @@ def plot_localization(
         m = np.isfinite(result.attainable)
         ax_fit.plot(x[m], result.attainable[m], ".", color="tab:purple", ms=2,
                     label="best fit within 0.3 m / 0.06 rad")  # fmt: skip
+    if len(result.jumps):
+        ax_fit.plot(x[result.jumps + 1], np.full(len(result.jumps), 1.0), "v", color="tab:red", ms=4,
+                    label="estimate jumps (not moving with the odometry)")  # fmt: skip
     thr = s.get("fit_threshold", 0.8)
     ax_fit.axhline(thr, color="0.4", ls="--", lw=0.8, label=f"threshold {thr:g}")
     if s.get("global") or not has_ref:
