@@ -49,6 +49,28 @@ def test_a_wedged_robot_backs_up_only_when_the_rear_is_clear(behind):
         assert np.all(v >= 0.0) and nav.figures()["backoffs"] == 0
 
 
+def test_a_wall_seen_behind_in_the_last_second_still_blocks_the_backoff():
+    # The robot stands wedged; a wall 0.4 m behind shows in its scans until t = 1.5 s and then leaves the
+    # field of view (as when turning on the spot carries it into the blind sector). The back-off, due
+    # after 2 s of standing, waits until that wall has left the last second's scans too.
+    robot = RobotSpec()
+    first_reverse = {}
+    for seen_until in (None, 1.5):
+        nav = make_navigator("topometric", robot, {"backoff_after_s": 2.0, "match_between_nodes": False}, None)
+        prior = Prior(kind="floorplan", grid=_corridor(), places={"b": np.array([13.0, 1.5])})
+        nav.reset(prior, StartHint(pose=np.array([2.0, 1.5, 0.0])), Goal(position=np.array([13.0, 1.5]), name="b"))
+        ts = []
+        for k in range(40):
+            t = 0.1 * k
+            behind = 0.4 if seen_until is not None and t <= seen_until else None
+            cmd = nav.step(Observation(t=t, odom=np.zeros(3), scan=_scan(robot.lidar, 0.27, behind)))
+            if cmd.v < 0:
+                ts.append(t)
+        first_reverse[seen_until] = ts[0]
+    assert first_reverse[None] == pytest.approx(2.1)
+    assert 2.3 <= first_reverse[1.5] <= 2.6
+
+
 def test_backoff_config_is_validated():
     with pytest.raises(ConfigError, match="max_backoffs"):
         TopometricConfig(max_backoffs=-1)

@@ -336,12 +336,19 @@ class TopometricNavigator(Navigator):
     def _rear_clear(self, obs: Observation) -> bool:
         """Whether the scan shows nothing in the strip the robot sweeps backing up ``backoff_s``.
 
-        A post straight behind, in the lidar's blind sector, goes unseen: the
-        robot backs up along the way it came, where it just was.
+        The points of the last second's scans (the evidence the matcher uses),
+        moved into the current frame by odometry, count too: turning on the
+        spot carries a wall end out of the lidar's field of view into the
+        blind sector behind it. A post straight behind that no scan has seen
+        goes unseen: the robot backs up along the way it came, where it just was.
         """
         if obs.scan is None:
             return False
         pts = obs.scan.points_base()
+        if len(self._evidence):
+            seen = transform_points(relative(np.asarray(obs.odom, dtype=np.float64), self._evidence.last_odom()),
+                                    self._evidence.cloud())  # fmt: skip
+            pts = np.concatenate([pts, seen], axis=0)
         r = self.robot.radius
         reach = r + self.config.backoff_speed * self.config.backoff_s + 0.15
         x, y = pts[:, 0], pts[:, 1]
