@@ -151,3 +151,26 @@ tasks: [b]
     (tmp_path / "s3.yaml").write_text(doc.replace("[0.6, 0.9]", "[0.9, 0.6]"))
     with pytest.raises(ScenarioError, match="world.people.speed"):
         load_scenario(tmp_path / "s3.yaml")
+
+
+def test_a_person_the_robot_blocks_in_a_corridor_walks_away():
+    # A 1.6 m wide, 20 m long corridor; the robot stands 10.4 m along it, a person 1.4 m west of it. Of
+    # the goals at least min_trip (5 m) from the person, 60 % lie east, past the robot: a person who
+    # replanned to one of them would stand on; one that replans away from the robot walks off west.
+    res = 0.05
+    rows, cols = round(1.6 / res), round(20.0 / res)
+    occ = np.zeros((rows, cols), dtype=bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    world = World(OccupancyGrid.from_masks(occ, res))
+    robot = np.array([10.4, 0.8])
+    cfg = PeopleConfig(count=1, speed=(1.0, 1.0))
+    walked_off = 0
+    for seed in range(8):
+        crowd = Crowd(cfg, world, np.random.default_rng(seed), (1.0, 0.8))
+        crowd.place(0, (9.0, 0.8))
+        for _ in range(60):  # 6 s: the 3 s wait, then 3 s to walk away
+            crowd.step(0.1, robot, 0.25)
+        d = float(np.hypot(*(crowd.positions[0] - robot)))
+        assert d >= 0.25 + cfg.radius + cfg.yield_gap - 1e-9
+        walked_off += d > 2.5
+    assert walked_off == 8

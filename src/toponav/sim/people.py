@@ -8,8 +8,11 @@ random free point, then on to the next one. People are polite:
 - a person never takes a step that would bring it within ``yield_gap``
   (0.75 m, surface to surface, about 1 m centre to robot edge) of the robot,
   unless the step takes it farther from the robot; it stands still instead;
-- a person that has stood for ``replan_after_s`` (3 s) picks a new goal,
-  so that it can walk away from a robot that waits in front of it.
+- a person that has stood for ``replan_after_s`` (3 s) picks a new goal
+  whose path leads away from the robot (its point 1 m on is farther from
+  the robot than the person is), so that it walks away from a robot that
+  waits in front of it instead of standing for ever where every way on
+  passes the robot (a corridor the robot blocks).
 
 So a person never walks into the robot: every contact is the robot driving
 into someone (standing, or walking past). People do not avoid each other
@@ -34,6 +37,21 @@ from scipy import ndimage
 from toponav.core.errors import ConfigError, NoRoute
 from toponav.planning.grid_search import astar_grid
 from toponav.sim.world import World
+
+# Goals tried for a path that leads away from a robot a person has been waiting for.
+_AWAY_TRIES = 12
+
+
+def _leads_away(path: np.ndarray, robot_xy: np.ndarray, ahead=(0.2, 1.0)) -> bool:
+    """Whether the points ``ahead`` [m] along ``path`` ``(K, 2)`` are all farther from ``robot_xy`` than its start."""
+    if len(path) < 2:
+        return False
+    seg = np.hypot(*np.diff(path, axis=0).T)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    x = np.interp(np.minimum(ahead, cum[-1]), cum, path[:, 0])
+    y = np.interp(np.minimum(ahead, cum[-1]), cum, path[:, 1])
+    d0 = float(np.hypot(*(path[0] - robot_xy)))
+    return bool(np.all(np.hypot(x - robot_xy[0], y - robot_xy[1]) > d0))
 
 
 @dataclass(frozen=True)
@@ -152,15 +170,19 @@ class Crowd:
     def __len__(self) -> int:
         return len(self.positions)
 
-    def _new_goal(self, i: int) -> None:
-        """Plan person ``i`` a path from where it stands to a random free point."""
+    def _new_goal(self, i: int, away_from=None) -> None:
+        """Plan person ``i`` a path from where it stands to a random free point.
+
+        With ``away_from`` ``(x, y)`` (the robot it has been waiting for), only a
+        path whose point 1 m on is farther from there than the person is will do.
+        """
         cfg = self.config
         here = self.positions[i]
         d = np.hypot(*(self._cells_xy - here).T)
         ok = np.flatnonzero(d >= cfg.min_trip)
         pool = ok if len(ok) else np.arange(len(self._cells))
         start = self._geom.world_to_cell(here[None, :])[0]
-        for _ in range(5):
+        for _ in range(5 if away_from is None else _AWAY_TRIES):
             goal = self._cells[pool[int(self.rng.integers(len(pool)))]]
             try:
                 cells = astar_grid(self._cost, start, goal)
@@ -168,6 +190,8 @@ class Crowd:
                 continue
             pts = self._geom.cell_to_world(cells)
             pts[0] = here
+            if away_from is not None and not _leads_away(pts, np.asarray(away_from, dtype=np.float64)):
+                continue
             self._paths[i] = pts
             self._s[i] = 0.0
             self._stood[i] = 0.0
@@ -214,7 +238,7 @@ class Crowd:
             if d_new < keep and d_new <= d_now:
                 self._stood[i] += dt
                 if self._stood[i] >= cfg.replan_after_s:
-                    self._new_goal(i)
+                    self._new_goal(i, away_from=(rx, ry))
                 continue
             self._s[i] = min(self._s[i] + self.speeds[i] * dt, self._path_length(i))
             self.positions[i] = nxt
