@@ -9,8 +9,8 @@ random free point, then on to the next one. People are polite:
   (0.75 m, surface to surface, about 1 m centre to robot edge) of the robot,
   unless the step takes it farther from the robot; it stands still instead;
 - a person that has stood for ``replan_after_s`` (3 s) picks a new goal
-  whose path leads away from the robot (its point 1 m on is farther from
-  the robot than the person is), so that it walks away from a robot that
+  whose path leads away from the robot (its points 0.2 m and 1 m on are
+  farther from the robot than the person is), so that it walks away from a robot that
   waits in front of it instead of standing for ever where every way on
   passes the robot (a corridor the robot blocks).
 
@@ -174,7 +174,8 @@ class Crowd:
         """Plan person ``i`` a path from where it stands to a random free point.
 
         With ``away_from`` ``(x, y)`` (the robot it has been waiting for), only a
-        path whose point 1 m on is farther from there than the person is will do.
+        path that leads away from there (:func:`_leads_away`) will do; when none
+        of the goals tried gives one, the person stays put and tries again.
         """
         cfg = self.config
         here = self.positions[i]
