@@ -1,4 +1,4 @@
-"""The ``topometric`` navigator backs out of a wedge, and only where nothing is behind it."""
+"""The ``topometric`` navigator's recoveries: it backs out of a wedge only where nothing is behind it, and tries the ways it has not tried."""
 
 import numpy as np
 import pytest
@@ -76,3 +76,17 @@ def test_backoff_config_is_validated():
         TopometricConfig(max_backoffs=-1)
     with pytest.raises(ConfigError, match="backoff_speed"):
         TopometricConfig(backoff_speed=0.0)
+
+
+def test_recovery_prefers_the_ways_not_yet_tried():
+    from toponav.navigation.topometric import dwell_penalty, visit_cell
+
+    assert visit_cell((2.4, -0.1), 1.0) == (2, -1)
+    visits = {visit_cell((2.5, 3.5), 1.0): 10.0, visit_cell((5.5, 3.5), 1.0): 2.5}
+    pen = dwell_penalty(np.array([[2.2, 3.9], [5.1, 3.2], [8.0, 8.0]]), visits, 1.0, 3.0, 5.0)
+    np.testing.assert_allclose(pen, [3.0, 1.5, 0.0])  # capped at the weight, in proportion, untouched
+    assert dwell_penalty(np.zeros((0, 2)), visits, 1.0, 3.0, 5.0).shape == (0,)
+    with pytest.raises(ConfigError, match="visit_weight"):
+        TopometricConfig(visit_weight=-1.0)
+    with pytest.raises(ConfigError, match="visit_cell"):
+        TopometricConfig(visit_cell=0.0)

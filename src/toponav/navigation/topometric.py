@@ -92,6 +92,12 @@ class TopometricConfig:
         next guide point directly until it has gained ``recovery_gain`` [m].
     recovery_gain
         See ``recovery_after_s``.
+    visit_cell, visit_full_s, visit_weight
+        In recovery, an exit's cost grows by up to ``visit_weight`` [rad]
+        with the time the robot has already spent (for this goal) in the
+        ``visit_cell`` [m] square around the exit, at full weight after
+        ``visit_full_s`` [s]: a robot that cannot follow the route tries the
+        ways it has not tried rather than going back and forth between two.
     stuck_timeout_s
         The task fails with ``stuck`` when the estimate has not moved 0.25 m for this long [s].
     backoff_after_s, backoff_s, backoff_speed, max_backoffs
@@ -124,6 +130,9 @@ class TopometricConfig:
     max_speed: float | None = None
     recovery_after_s: float = 8.0
     recovery_gain: float = 1.5
+    visit_cell: float = 1.0
+    visit_full_s: float = 10.0
+    visit_weight: float = 3.14
     stuck_timeout_s: float = 20.0
     backoff_after_s: float = 5.0
     backoff_s: float = 1.5
@@ -137,13 +146,16 @@ class TopometricConfig:
         for name in (
             "node_radius", "guide_spacing", "guide_lookahead", "evidence_period_s", "match_period_s",
             "max_exit_cost", "max_exit_distance", "final_approach", "goal_tolerance", "stuck_timeout_s",
-            "recovery_after_s", "recovery_gain", "backoff_after_s", "backoff_s", "backoff_speed",
+            "recovery_after_s", "recovery_gain", "visit_cell", "visit_full_s", "backoff_after_s", "backoff_s",
+            "backoff_speed",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and v > 0 and math.isfinite(v)):
                 raise ConfigError(f"{name} must be positive, got {v!r}")
         if not self.min_exit_distance >= 0:
             raise ConfigError(f"min_exit_distance must be >= 0, got {self.min_exit_distance!r}")
+        if not (isinstance(self.visit_weight, int | float) and self.visit_weight >= 0):
+            raise ConfigError(f"visit_weight must be >= 0, got {self.visit_weight!r}")
         if not (isinstance(self.max_backoffs, int) and self.max_backoffs >= 0):
             raise ConfigError(f"max_backoffs must be an integer >= 0, got {self.max_backoffs!r}")
         if not (isinstance(self.evidence_scans, int) and self.evidence_scans >= 1):
@@ -159,6 +171,21 @@ class TopometricConfig:
                     raise ConfigError(f"{name}: {err}") from None
             elif not isinstance(v, cls):
                 raise ConfigError(f"{name} must be a mapping of {cls.__name__} settings, got {v!r}")
+
+
+def visit_cell(xy, cell: float) -> tuple[int, int]:
+    """The ``cell`` [m] square of the map frame that holds ``xy``."""
+    return int(math.floor(float(xy[0]) / cell)), int(math.floor(float(xy[1]) / cell))
+
+
+def dwell_penalty(points_xy, visits: dict, cell: float, weight: float, full_s: float) -> np.ndarray:
+    """``(K,)`` added exit cost [rad]: ``weight`` times the time spent in each point's cell over ``full_s``, at most 1.
+
+    ``visits`` maps :func:`visit_cell` squares to the seconds the robot has spent in them.
+    """
+    pts = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
+    dwell = np.array([visits.get(visit_cell(p, cell), 0.0) for p in pts], dtype=np.float64)
+    return weight * np.minimum(1.0, dwell / full_s)
 
 
 def load_or_build_topomap(prior: Prior, robot: RobotSpec, config: TopometricConfig) -> TopoMap:
@@ -249,6 +276,8 @@ class TopometricNavigator(Navigator):
         self._watchdog.reset()
         self._best_progress = -np.inf
         self._recovery_until = None
+        self._visits: dict[tuple[int, int], float] = {}
+        self._last_t: float | None = None
         self._reset_backoff()
         est = self._est if self._est is not None else self._start_pose
         start_id = self.topomap.nearest_node(est[:2])
@@ -290,6 +319,10 @@ class TopometricNavigator(Navigator):
             self._status = NavStatus.failed(self._watchdog.reason())
             return self._stop()
 
+        if self._last_t is not None:
+            cell = visit_cell(est[:2], self.config.visit_cell)
+            self._visits[cell] = self._visits.get(cell, 0.0) + max(obs.t - self._last_t, 0.0)
+        self._last_t = obs.t
         back = self._backoff(obs, est)
         if back is not None:
             return back
@@ -414,6 +447,9 @@ class TopometricNavigator(Navigator):
         self._exits = exits
         if exits:
             cost = exit_costs(exits, float(est[2]), guide)
+            if self._recovery_until is not None:
+                at = transform_points(est, np.array([e.point for e in exits]))
+                cost = cost + dwell_penalty(at, self._visits, cfg.visit_cell, cfg.visit_weight, cfg.visit_full_s)
             k = int(np.argmin(cost))
             # In recovery (no progress along the route), any reachable exit beats a blocked guide point.
             if cost[k] <= cfg.max_exit_cost or (self._recovery_until is not None and reachable):
