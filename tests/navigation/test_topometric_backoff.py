@@ -1,4 +1,5 @@
-"""The ``topometric`` navigator's recoveries: it backs out of a wedge only where nothing is behind it, and tries the ways it has not tried."""
+"""The ``topometric`` navigator's recoveries: backing out of a wedge only where nothing is behind it, trying
+the ways it has not tried."""
 
 import numpy as np
 import pytest
