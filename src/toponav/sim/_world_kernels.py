@@ -58,22 +58,30 @@ def clearance_many(vertex_dist, res, ox, oy, c, s, xy):
 
 
 @njit(cache=True)
-def arc_clear(vertex_dist, res, ox, oy, c, s, x, y, th, v, w, dt, radius, spacing):
-    """Whether a disc of ``radius`` stays clear along the unicycle arc.
+def arc_samples(x, y, th, v, w, dt, spacing):
+    """``(n, 2)`` points of the unicycle arc from ``(x, y, th)`` run for ``dt`` at ``(v, w)``.
 
-    The arc starts at ``(x, y, th)`` and runs for ``dt`` at ``(v, w)``; it is
-    checked at its end and at intermediate points at most ``spacing`` [m] apart.
+    Its end and intermediate points at most ``spacing`` [m] apart (the start excluded).
     """
     length = abs(v) * dt
     n = int(math.ceil(length / spacing)) if length > spacing else 1
+    out = np.empty((n, 2))
     for k in range(1, n + 1):
         tau = dt * k / n
         if abs(w) > 1e-9:
-            px = x + v / w * (math.sin(th + w * tau) - math.sin(th))
-            py = y - v / w * (math.cos(th + w * tau) - math.cos(th))
+            out[k - 1, 0] = x + v / w * (math.sin(th + w * tau) - math.sin(th))
+            out[k - 1, 1] = y - v / w * (math.cos(th + w * tau) - math.cos(th))
         else:
-            px = x + v * tau * math.cos(th)
-            py = y + v * tau * math.sin(th)
-        if clearance_at(vertex_dist, res, ox, oy, c, s, px, py) < radius:
+            out[k - 1, 0] = x + v * tau * math.cos(th)
+            out[k - 1, 1] = y + v * tau * math.sin(th)
+    return out
+
+
+@njit(cache=True)
+def arc_clear(vertex_dist, res, ox, oy, c, s, x, y, th, v, w, dt, radius, spacing):
+    """Whether a disc of ``radius`` stays clear along the unicycle arc (at :func:`arc_samples`)."""
+    pts = arc_samples(x, y, th, v, w, dt, spacing)
+    for k in range(pts.shape[0]):
+        if clearance_at(vertex_dist, res, ox, oy, c, s, pts[k, 0], pts[k, 1]) < radius:
             return False
     return True

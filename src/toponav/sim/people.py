@@ -36,6 +36,7 @@ from scipy import ndimage
 
 from toponav.core.errors import ConfigError, NoRoute
 from toponav.planning.grid_search import astar_grid
+from toponav.sim._world_kernels import arc_samples
 from toponav.sim.world import World
 
 # Goals tried for a path that leads away from a robot a person has been waiting for.
@@ -307,18 +308,9 @@ class CrowdedWorld:
         crowd = self.crowd
         if len(crowd) == 0:
             return True
-        x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
-        length = abs(v) * dt
-        n = int(math.ceil(length / spacing)) if length > spacing else 1
-        for k in range(1, n + 1):
-            tau = dt * k / n
-            if abs(w) > 1e-9:
-                px = x + v / w * (math.sin(th + w * tau) - math.sin(th))
-                py = y - v / w * (math.cos(th + w * tau) - math.cos(th))
-            else:
-                px = x + v * tau * math.cos(th)
-                py = y + v * tau * math.sin(th)
-            if crowd.clearance_xy(px, py) < radius:
+        pts = arc_samples(float(pose[0]), float(pose[1]), float(pose[2]), float(v), float(w), float(dt), float(spacing))
+        for px, py in pts:
+            if crowd.clearance_xy(float(px), float(py)) < radius:
                 return False
         return True
 
