@@ -15,8 +15,6 @@ from toponav.core.types import LaserScan
 from toponav.io.logs import ParseReport, RobotLog
 from toponav.localization.log_localize import (
     LogLocalizeConfig,
-    ProductFieldConfig,
-    ProductFieldModel,
     ScanFit,
     converged_from,
     convergence_index,
@@ -26,6 +24,7 @@ from toponav.localization.log_localize import (
     noisy_odometry,
     running_median,
 )
+from toponav.localization.sensor_models import ProductFieldConfig, ProductFieldModel
 from toponav.maps.distance import LikelihoodField
 from toponav.maps.grid import GridGeometry, OccupancyGrid
 from toponav.maps.log_mapping import map_from_log

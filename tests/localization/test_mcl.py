@@ -4,7 +4,13 @@ import pytest
 from toponav.core.errors import ConfigError
 from toponav.core.se2 import compose, relative, wrap_angle
 from toponav.core.types import LaserScan
-from toponav.localization import MCLConfig, MonteCarloLocalizer
+from toponav.localization import (
+    LikelihoodFieldModel,
+    MCLConfig,
+    MonteCarloLocalizer,
+    ProductFieldConfig,
+    ProductFieldModel,
+)
 
 TOUR = [
     (1.5, 1.5),
@@ -193,6 +199,9 @@ def test_uninitialised_update_localizes_globally_and_empty_scans_do_not_count(ro
         {"sigma_hit": 0.0},
         {"update_min_d": -1.0},
         {"cluster_radius": 0.0},
+        {"sensor_model": "beam"},
+        {"temperature": 0.0},
+        {"sensor_model": "likelihood_field_product", "floor": False},  # relative scores with recovery on
     ],
 )
 def test_config_validation(kwargs):
@@ -204,3 +213,29 @@ def test_recovery_can_be_disabled():
     cfg = MCLConfig(recovery_alpha_slow=0.0, recovery_alpha_fast=0.0)
     assert not cfg.recovery
     assert MCLConfig().recovery
+
+
+def test_sensor_model_by_name(rooms, drive):
+    default = MonteCarloLocalizer(rooms, MCLConfig(), np.random.default_rng(0))
+    assert isinstance(default.sensor_model, LikelihoodFieldModel)
+    with pytest.raises(ConfigError, match="sensor_model.*known: likelihood_field, likelihood_field_product"):
+        MCLConfig(sensor_model="beam")
+    d = drive(rooms, TOUR, np.random.default_rng(2), start_theta=0.3)
+    named = MCLConfig(particles=800, sensor_model="likelihood_field_product", temperature=20.0)
+    by_name = MonteCarloLocalizer(rooms, named, np.random.default_rng(5))
+    model = by_name.sensor_model
+    # Recovery is on by default, so the named product model gets a floor (absolute scores).
+    assert isinstance(model, ProductFieldModel) and model.config.floor and model.config.temperature == 20.0
+    assert model.config.max_beams == named.max_beams and model.config.sigma_hit == named.sigma_hit
+    cfg = ProductFieldConfig.from_mcl(named)
+    by_hand = MonteCarloLocalizer(
+        rooms, named, np.random.default_rng(5), sensor_model=lambda f: ProductFieldModel(f, cfg)
+    )
+    for mcl in (by_name, by_hand):
+        mcl.init_pose(d.truth[0], [0.3, 0.3, 0.1])
+    errs = _run(by_name, d)
+    _run(by_hand, d)
+    assert np.array_equal(by_name.particles, by_hand.particles)
+    assert errs[-1][0] < 0.2 and errs[-1][1] < 0.1
+    off = MCLConfig(sensor_model="likelihood_field_product", recovery_alpha_slow=0.0, recovery_alpha_fast=0.0)
+    assert not ProductFieldConfig.from_mcl(off).floor

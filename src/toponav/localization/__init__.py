@@ -3,8 +3,6 @@
 from toponav.localization.log_localize import (
     LogLocalization,
     LogLocalizeConfig,
-    ProductFieldConfig,
-    ProductFieldModel,
     ScanFit,
     localize_log,
 )
@@ -16,6 +14,8 @@ from toponav.localization.sensor_models import (
     SENSOR_MODELS,
     LikelihoodFieldConfig,
     LikelihoodFieldModel,
+    ProductFieldConfig,
+    ProductFieldModel,
     beam_table,
     scan_endpoints_base,
     subsample_beams,

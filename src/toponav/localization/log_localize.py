@@ -30,8 +30,9 @@ Two kinds of logs:
 The filter is :class:`~toponav.localization.mcl.MonteCarloLocalizer`;
 :func:`default_mcl_config` derives its odometry noise from the noise that
 was added, with margins for the reference poses' own errors. For tracking,
-its AMCL beam model is replaced by :class:`ProductFieldModel` (through the
-filter's ``sensor_model`` argument): AMCL's ``1 + sum pz**3`` leaves
+its AMCL beam model is replaced by
+:class:`~toponav.localization.sensor_models.ProductFieldModel` (the
+filter's ``sensor_model = "likelihood_field_product"``): AMCL's ``1 + sum pz**3`` leaves
 along-corridor errors of 10 % odometry noise uncorrected (see
 ``docs/real-data.md``).
 """
@@ -41,16 +42,14 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
 from toponav.core.errors import ConfigError
 from toponav.core.se2 import compose, relative, transform_points, wrap_angle
 from toponav.core.types import LaserScan
-from toponav.localization._log_localize_kernels import sum_lookups_parallel, sum_lookups_serial
 from toponav.localization.mcl import MCLConfig, MonteCarloLocalizer
-from toponav.localization.sensor_models import PARALLEL_MIN_EVALS, SENSOR_MODELS, scan_endpoints_base
 from toponav.maps.distance import LikelihoodField
 from toponav.maps.grid import OccupancyGrid
 
@@ -100,169 +99,6 @@ def noisy_odometry(poses, trans_noise: float, rot_noise: float, rng: np.random.G
     for i in range(noisy.shape[0]):
         out[i + 1] = compose(out[i], noisy[i])
     return out
-
-
-@dataclass(frozen=True)
-class ProductFieldConfig:
-    """Parameters of :class:`ProductFieldModel`.
-
-    Parameters
-    ----------
-    max_beams, z_hit, z_rand, sigma_hit, max_dist
-        As in :class:`~toponav.localization.sensor_models.LikelihoodFieldConfig`.
-    temperature
-        The log-likelihood sum is divided by this: neighbouring beams are not
-        independent, and a plain product would be overconfident.
-    floor
-        Score ``1 + M exp(L / temperature)`` (``M`` usable beams) instead of the
-        relative ``exp((L - L_max) / temperature)``: an absolute score in the
-        form AMCL's recovery reads (``(p - 1) / M`` is the tempered geometric
-        mean fit per beam), with a floor that caps how much one scan can
-        favour a particle over another (at ``1 + M``) and so keeps competing
-        hypotheses alive during global localization.
-    min_explained, doubt_factor
-        A scan that even the best particle explains this badly is weighed
-        with a temperature ``doubt_factor`` times higher: its mean ``log pz``
-        is below that of a scan with ``min_explained`` of its beams on an
-        obstacle and the rest unexplained. Such scans see what the map does
-        not hold (a crowd, a door closed since); weighed in full they scatter
-        the cloud onto whatever spurious match scores best, while ignoring
-        them would also ignore the scans that could pull a drifted cloud
-        back. ``min_explained = 0`` weighs every scan in full.
-    max_range
-        Returns beyond this range [m] are not used: at 0.5 - 1 deg per beam
-        their end points spread over decimetres, and what they hit through a
-        window is rarely in a map built with a range cap (40 m by default).
-    """
-
-    max_beams: int = 90
-    z_hit: float = 0.95
-    z_rand: float = 0.05
-    sigma_hit: float = 0.05
-    max_dist: float = 2.0
-    temperature: float = 10.0
-    floor: bool = False
-    min_explained: float = 0.0
-    doubt_factor: float = 10.0
-    max_range: float = 30.0
-
-    def __post_init__(self) -> None:
-        if not 0.0 <= self.min_explained < 1.0:
-            raise ConfigError(f"min_explained must be in [0, 1), got {self.min_explained!r}")
-        if int(self.max_beams) != self.max_beams or self.max_beams < 1:
-            raise ConfigError(f"max_beams must be an integer >= 1, got {self.max_beams!r}")
-        if not (self.z_hit >= 0.0 and self.z_rand > 0.0):
-            raise ConfigError(f"need z_hit >= 0 and z_rand > 0, got {self.z_hit!r}, {self.z_rand!r}")
-        for name in ("sigma_hit", "max_dist", "temperature", "max_range", "doubt_factor"):
-            v = getattr(self, name)
-            if not (v > 0.0 and math.isfinite(v)):
-                raise ConfigError(f"{name} must be a positive number, got {v!r}")
-
-    @classmethod
-    def from_mcl(
-        cls, mcl: MCLConfig, temperature: float, floor: bool = False, min_explained: float = 0.0
-    ) -> ProductFieldConfig:
-        """The sensor fields of ``mcl`` with ``temperature``, ``floor`` and ``min_explained``."""
-        return cls(mcl.max_beams, mcl.z_hit, mcl.z_rand, mcl.sigma_hit, mcl.max_dist, temperature, floor, min_explained)
-
-
-@SENSOR_MODELS.register("likelihood_field_product")
-class ProductFieldModel:
-    """Likelihood field with the beams combined as a (tempered) product, as in Thrun et al.
-
-    Each usable beam end point (the same subsampling and validity rules as
-    :class:`~toponav.localization.sensor_models.LikelihoodFieldModel`) reads
-    the obstacle distance ``z`` of its cell and contributes
-    ``log pz = log(z_hit exp(-z**2 / (2 sigma_hit**2)) + z_rand / range_max)``;
-    a particle scores ``exp((L - L_max) / temperature)`` with ``L`` its sum
-    and ``L_max`` the best particle's. Unlike AMCL's ``1 + sum pz**3``, a
-    few beams that pin the pose along a corridor (its far end) weigh as
-    much as they should. These scores are relative (the best particle scores
-    1), so augmented-MCL recovery, which reads their scale, must be off;
-    with ``floor`` the score is absolute instead (see
-    :class:`ProductFieldConfig`) and recovery works.
-
-    Parameters
-    ----------
-    field
-        Obstacle distance field of an axis-aligned grid; ``max_dist`` must
-        match the configuration's.
-    config
-        Model parameters.
-    """
-
-    def __init__(self, field: LikelihoodField, config: ProductFieldConfig | None = None) -> None:
-        config = config or ProductFieldConfig()
-        if abs(field.max_dist - config.max_dist) > 1e-12:
-            raise ConfigError(f"likelihood field max_dist {field.max_dist} != model max_dist {config.max_dist}")
-        if field.geometry.rotated:
-            raise ConfigError("the product field model needs an axis-aligned grid (origin yaw 0)")
-        self.field = field
-        self.config = config
-        self._tables: dict[float, tuple[np.ndarray, float]] = {}
-        self.n_scored = 0
-        self.n_gated = 0
-
-    def gate(self, range_max: float) -> float:
-        """Mean ``log pz`` per beam below which a scan is not weighed (see ``min_explained``)."""
-        c = self.config
-        hit = math.log(c.z_hit + c.z_rand / range_max)
-        miss = math.log(c.z_hit * math.exp(-(c.max_dist**2) / (2.0 * c.sigma_hit**2)) + c.z_rand / range_max)
-        return c.min_explained * hit + (1.0 - c.min_explained) * miss
-
-    def _table(self, range_max: float) -> tuple[np.ndarray, float]:
-        key = float(range_max)
-        if key not in self._tables:
-            if not (key > 0.0 and math.isfinite(key)):
-                raise ConfigError(f"scan range_max must be a positive number, got {range_max!r}")
-            c = self.config
-            k = -1.0 / (2.0 * c.sigma_hit**2)
-            d = self.field.dist.astype(np.float64)
-            table = np.log(c.z_hit * np.exp(d * d * k) + c.z_rand / key).astype(np.float32)
-            off = math.log(c.z_hit * math.exp(c.max_dist**2 * k) + c.z_rand / key)
-            self._tables[key] = (np.ascontiguousarray(table), float(np.float32(off)))
-        return self._tables[key]
-
-    def endpoints(self, scan: LaserScan) -> np.ndarray:
-        """End points ``(M, 2)`` [m] in ``base_link`` of the beams the model uses."""
-        e = scan_endpoints_base(scan, self.config.max_beams)
-        o = np.asarray(scan.T_base_laser, dtype=np.float64)[:2]
-        return e[np.hypot(e[:, 0] - o[0], e[:, 1] - o[1]) <= self.config.max_range]
-
-    def log_likelihood(self, particles, scan: LaserScan, endpoints_base: np.ndarray | None = None) -> np.ndarray:
-        """``(N,)`` summed ``log pz`` of each particle (untempered)."""
-        p = np.ascontiguousarray(particles, dtype=np.float64)
-        if p.ndim != 2 or p.shape[1] != 3:
-            raise ValueError(f"particles must be (N, 3), got shape {p.shape}")
-        e = self.endpoints(scan) if endpoints_base is None else np.asarray(endpoints_base, dtype=np.float64)
-        ex = np.ascontiguousarray(e[:, 0])
-        ey = np.ascontiguousarray(e[:, 1])
-        table, off = self._table(scan.range_max)
-        out = np.empty(p.shape[0], dtype=np.float64)
-        kernel = sum_lookups_parallel if p.shape[0] * ex.size >= PARALLEL_MIN_EVALS else sum_lookups_serial
-        g = self.field.geometry
-        return kernel(p, ex, ey, table, g.origin[0], g.origin[1], 1.0 / g.resolution, off, out)
-
-    def score(
-        self, particles, scan: LaserScan, endpoints_base: np.ndarray | None = None, out=None, parallel=None
-    ) -> np.ndarray:
-        """``(N,)`` scores: relative in ``(0, 1]``, or ``1 + M exp(L / T)`` with ``floor``."""
-        e = self.endpoints(scan) if endpoints_base is None else np.asarray(endpoints_base, dtype=np.float64)
-        L = self.log_likelihood(particles, scan, e)
-        self.n_scored += 1
-        m = max(e.shape[0], 1)
-        T = self.config.temperature
-        if self.config.min_explained > 0.0 and float(L.max()) / m < self.gate(scan.range_max):
-            self.n_gated += 1
-            T = T * self.config.doubt_factor
-        if self.config.floor:
-            s = 1.0 + e.shape[0] * np.exp(L / T)
-        else:
-            s = np.exp((L - L.max()) / T)
-        if out is not None:
-            out[:] = s
-            return out
-        return s
 
 
 class ScanFit:
@@ -713,17 +549,12 @@ def localize_log(
     if temperature is None:
         tracking = not own_odometry and not config.global_init
         temperature = TRACKING_TEMPERATURE if tracking else GLOBAL_TEMPERATURE
-    floor = mcl_cfg.recovery if config.floor is None else config.floor
-    make_model = None
     if beam_model == "product":
+        floor = mcl_cfg.recovery if config.floor is None else config.floor
         if mcl_cfg.recovery and not floor:
             raise ConfigError("the product beam model without floor gives relative scores: turn recovery off")
-        model_cfg = ProductFieldConfig.from_mcl(mcl_cfg, temperature, floor)
-
-        def make_model(field):
-            return ProductFieldModel(field, model_cfg)
-
-    mcl = MonteCarloLocalizer(grid, mcl_cfg, rng_filter, sensor_model=make_model)
+        mcl_cfg = replace(mcl_cfg, sensor_model="likelihood_field_product", temperature=temperature, floor=floor)
+    mcl = MonteCarloLocalizer(grid, mcl_cfg, rng_filter)
     fitter = ScanFit(grid, config.fit_radius_cells, mcl.field)
 
     if config.global_init:

@@ -43,13 +43,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from toponav.core.errors import ConfigError
+from toponav.core.errors import ConfigError, UnknownName
 from toponav.core.se2 import compose, relative, wrap_angle
 from toponav.core.types import LaserScan
 from toponav.localization._mcl_kernels import cluster_stats
 from toponav.localization.motion import sample_motion_model_odometry
 from toponav.localization.resampling import systematic_resample
-from toponav.localization.sensor_models import LikelihoodFieldConfig, LikelihoodFieldModel
+from toponav.localization.sensor_models import SENSOR_MODELS, LikelihoodFieldConfig
 from toponav.maps.distance import LikelihoodField
 from toponav.maps.grid import OccupancyGrid
 
@@ -80,6 +80,17 @@ class MCLConfig:
         Averaging rates of ``w_slow`` and ``w_fast``; both 0 disables recovery.
     cluster_radius, cluster_angle
         Extent [m], [rad] of the dominant cluster around its mean.
+    sensor_model
+        Name of the laser model in
+        :data:`~toponav.localization.sensor_models.SENSOR_MODELS`:
+        ``"likelihood_field"`` (AMCL's, the default) or
+        ``"likelihood_field_product"`` (the tempered product of
+        :class:`~toponav.localization.sensor_models.ProductFieldModel`).
+    temperature, floor
+        The product model's temperature and floor (see
+        :class:`~toponav.localization.sensor_models.ProductFieldConfig`);
+        ``floor=None`` puts a floor exactly when recovery is on, which needs
+        the absolute scores it gives. Unused by ``"likelihood_field"``.
     """
 
     particles: int = 2000
@@ -96,6 +107,9 @@ class MCLConfig:
     recovery_alpha_fast: float = 0.1
     cluster_radius: float = 1.0
     cluster_angle: float = 0.5
+    sensor_model: str = "likelihood_field"
+    temperature: float = 10.0
+    floor: bool | None = None
 
     def __post_init__(self) -> None:
         if int(self.particles) != self.particles or self.particles < 1:
@@ -124,6 +138,17 @@ class MCLConfig:
             if not (v > 0.0 and np.isfinite(v)):
                 raise ConfigError(f"{name} must be a positive number, got {v!r}")
         self.sensor()  # validates the sensor-model fields
+        try:
+            SENSOR_MODELS.get(self.sensor_model)
+        except UnknownName as exc:
+            raise ConfigError(f"sensor_model: {exc}") from None
+        if not (self.temperature > 0.0 and np.isfinite(self.temperature)):
+            raise ConfigError(f"temperature must be a positive number, got {self.temperature!r}")
+        if self.sensor_model == "likelihood_field_product" and self.recovery and self.floor is False:
+            raise ConfigError(
+                "the product sensor model without floor gives relative scores, which recovery cannot read: "
+                "set floor to None or True, or turn recovery off"
+            )
 
     @property
     def recovery(self) -> bool:
@@ -187,10 +212,12 @@ class MonteCarloLocalizer:
         self.config = config
         self.rng = rng
         self.field = LikelihoodField(grid, config.max_dist)
-        # A sensor model offers endpoints(scan) and score(particles, scan, endpoints), like
-        # LikelihoodFieldModel (the default); ``sensor_model`` builds another one on this map's field.
+        # A sensor model offers endpoints(scan) and score(particles, scan, endpoints); the one the
+        # configuration names unless ``sensor_model`` builds another one on this map's field.
         self.sensor_model = (
-            LikelihoodFieldModel(self.field, config.sensor()) if sensor_model is None else sensor_model(self.field)
+            SENSOR_MODELS.get(config.sensor_model).from_mcl(self.field, config)
+            if sensor_model is None
+            else sensor_model(self.field)
         )
         self._free_idx = np.flatnonzero(grid.free.ravel())
         n = config.particles

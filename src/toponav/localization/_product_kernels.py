@@ -1,4 +1,4 @@
-"""Numba kernels of :mod:`toponav.localization.log_localize` (pure functions on arrays)."""
+"""Numba kernels of :class:`~toponav.localization.sensor_models.ProductFieldModel` (pure functions on arrays)."""
 
 from __future__ import annotations
 
