@@ -82,6 +82,12 @@ def test_localize_errors(corrected_log, tmp_path):
                   "--odom-noise", "0.1"],
     )  # fmt: skip
     assert isinstance(bad.exception, ConfigError) and "--odom-noise" in str(bad.exception)
+    zero = runner.invoke(
+        log_app, ["localize", str(corrected_log), "--map", str(yaml_path), "--json", str(tmp_path / "p.json"),
+                  "--particles", "0"],
+    )  # fmt: skip
+    assert isinstance(zero.exception, ConfigError) and "--particles" in str(zero.exception)
+    assert not (tmp_path / "p.json").exists()
     missing = runner.invoke(
         log_app, ["localize", str(tmp_path / "nope.log"), "--map", str(yaml_path), "--json", str(tmp_path / "y.json")]
     )

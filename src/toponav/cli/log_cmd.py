@@ -189,6 +189,8 @@ def localize_cmd(
     noise = _floats(odom_noise, 2, "--odom-noise")
     start = None if init_pose is None else _floats(init_pose, 3, "--init-pose")
     n = particles if particles is not None else (20000 if global_init else 2000)
+    if n < 1:
+        raise ConfigError(f"--particles: expected an integer >= 1, got {n}")
     if not map_path.exists():
         raise MapFormatError(f"{map_path}: no such map file")
     grid = load_map(map_path)
