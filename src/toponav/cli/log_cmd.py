@@ -6,8 +6,10 @@
     toponav log localize LOG --map MAP.yaml [--odom-noise TRANS,ROT] [--global]
                              [--particles N] --json OUT [--plot OUT.png]
 
-LOG is a CARMEN log (``.log``, ``.clf``, plain or gzip) or a CMU Wean Hall
-log; ``--map`` takes a ROS map YAML or the Wean ``wean.dat(.gz)``.
+LOG is a CARMEN log (``.log``, ``.clf``, plain or gzip), a CMU Wean Hall
+log or a ROS 1 / ROS 2 bag (``.bag``, a bag folder, ``.db3``, ``.mcap``;
+``--scan-topic``, ``--odom-topic``, ``--reference-topic`` pick its topics);
+``--map`` takes a ROS map YAML or the Wean ``wean.dat(.gz)``.
 """
 
 from __future__ import annotations
@@ -64,13 +66,29 @@ def _json_safe(v):
     return v
 
 
-def _read(log_path: Path, poses: str, max_scans: int | None):
+ScanTopic = Annotated[str | None, typer.Option(help="Bags: the sensor_msgs/LaserScan topic (when several).")]
+OdomTopic = Annotated[str | None, typer.Option(help="Bags: the nav_msgs/Odometry topic (when several).")]
+ReferenceTopic = Annotated[
+    str | None,
+    typer.Option(help="Bags: a pose topic (Odometry, PoseStamped, PoseWithCovarianceStamped) to score against."),
+]
+
+
+def _read(log_path: Path, poses: str, max_scans: int | None, **topics: str | None):
     from toponav.io.logs import read_log
+    from toponav.io.rosbag import is_bag
 
     if not log_path.exists():
         raise MapFormatError(f"{log_path}: no such log file")
-    log = read_log(log_path, poses=poses, max_scans=max_scans)
+    given = {k: v for k, v in topics.items() if v is not None}
+    if given and not is_bag(log_path):
+        option = "--" + next(iter(given)).replace("_", "-")
+        raise ConfigError(f"{option}: only for ROS bags, and {log_path} is a text log")
+    log = read_log(log_path, poses=poses, max_scans=max_scans, **given)
     console.print(log.report.summary(), highlight=False)
+    if log.report.format == "rosbag":  # which topics and frames were taken matters to the user
+        for note in log.report.notes:
+            console.print(f"  {escape(note)}", highlight=False)
     return log
 
 
@@ -87,7 +105,7 @@ def load_map(path: Path):
 
 @log_app.command("map")
 def map_cmd(
-    log_path: Annotated[Path, typer.Argument(metavar="LOG", help="CARMEN or CMU log, plain or gzip.")],
+    log_path: Annotated[Path, typer.Argument(metavar="LOG", help="CARMEN or CMU log (plain or gzip), or a ROS bag.")],
     out: Annotated[Path, typer.Option("-o", "--out", help="ROS map YAML to write (the PGM goes beside it).")],
     resolution: Annotated[float, typer.Option(help="Cell size [m].")] = 0.05,
     poses: Annotated[
@@ -96,6 +114,9 @@ def map_cmd(
     max_range: Annotated[float, typer.Option(help="Returns beyond this [m] add no hit.")] = 40.0,
     free_cap: Annotated[float, typer.Option(help="No-return beams clear free space up to this [m].")] = 10.0,
     max_scans: Annotated[int | None, typer.Option(help="Use only the first N scans.")] = None,
+    scan_topic: ScanTopic = None,
+    odom_topic: OdomTopic = None,
+    reference_topic: ReferenceTopic = None,
     png: Annotated[Path | None, typer.Option(help="Also draw the map with its poses here.")] = None,
 ) -> None:
     """Build an occupancy grid from a log with its own poses and write it as a ROS map."""
@@ -103,7 +124,9 @@ def map_cmd(
     from toponav.maps.log_mapping import LogMappingConfig, map_from_log
 
     cfg = LogMappingConfig(resolution=resolution, max_range=max_range, free_cap=free_cap)
-    log = _read(log_path, poses, max_scans)
+    log = _read(
+        log_path, poses, max_scans, scan_topic=scan_topic, odom_topic=odom_topic, reference_topic=reference_topic
+    )
     if not log.has_reference:
         console.print(
             "[yellow]warning:[/yellow] the log has no corrected poses; mapping with raw odometry "
@@ -160,7 +183,7 @@ def _summary_table(s: dict, name: str) -> Table:
 
 @log_app.command("localize")
 def localize_cmd(
-    log_path: Annotated[Path, typer.Argument(metavar="LOG", help="CARMEN or CMU log, plain or gzip.")],
+    log_path: Annotated[Path, typer.Argument(metavar="LOG", help="CARMEN or CMU log (plain or gzip), or a ROS bag.")],
     map_path: Annotated[Path, typer.Option("--map", help="ROS map YAML, or the Wean wean.dat(.gz).")],
     json_out: Annotated[Path, typer.Option("--json", help="Write the summary and per-scan records here.")],
     odom_noise: Annotated[
@@ -181,6 +204,9 @@ def localize_cmd(
         typer.Option(help="Corrected log of the same run: score the estimates against it where time stamps match."),
     ] = None,
     max_scans: Annotated[int | None, typer.Option(help="Use only the first N scans.")] = None,
+    scan_topic: ScanTopic = None,
+    odom_topic: OdomTopic = None,
+    reference_topic: ReferenceTopic = None,
 ) -> None:
     """Run MCL over a log on a map; exit 1 when the run diverged (or, on a raw log, never converged)."""
     from toponav.core.fileio import atomic_write_text
@@ -194,7 +220,9 @@ def localize_cmd(
     if not map_path.exists():
         raise MapFormatError(f"{map_path}: no such map file")
     grid = load_map(map_path)
-    log = _read(log_path, poses, max_scans)
+    log = _read(
+        log_path, poses, max_scans, scan_topic=scan_topic, odom_topic=odom_topic, reference_topic=reference_topic
+    )
     if reference_log is not None:
         if not reference_log.exists():
             raise MapFormatError(f"{reference_log}: no such log file")

@@ -128,7 +128,8 @@ class ParseReport:
     def summary(self) -> str:
         """One line for a terminal."""
         parts = [f"{k or 'blank'} {v}" for k, v in sorted(self.counts.items())]
-        s = f"{Path(self.path).name}: {self.lines} lines ({', '.join(parts)})"
+        unit = "messages" if self.format == "rosbag" else "lines"
+        s = f"{Path(self.path).name}: {self.lines} {unit} ({', '.join(parts)})"
         if self.n_malformed:
             s += f"; {self.n_malformed} malformed"
         if self.n_unknown:
@@ -160,9 +161,16 @@ class RobotLog:
         ``(M,)`` times [s] and ``(M, 3)`` poses ``T_odom_base`` of the
         odometry messages.
     params
-        ``PARAM`` name -> value (CARMEN) or the header fields.
+        ``PARAM`` name -> value (CARMEN), the header fields (CMU) or the
+        topics and frames used (bags).
     report
         What the reader found.
+    raw_odometry
+        True when ``odom`` is the robot's own odometry even though the log has
+        reference poses (a bag with a ground-truth or localization topic):
+        localization then runs on it and scores against the reference.
+        False for the corrected CARMEN logs, whose odometry follows the
+        corrected path.
     """
 
     scans: tuple[LaserScan, ...]
@@ -173,6 +181,7 @@ class RobotLog:
     odom_stream: np.ndarray
     params: dict[str, str]
     report: ParseReport
+    raw_odometry: bool = False
 
     def __post_init__(self) -> None:
         s = len(self.scans)
@@ -197,7 +206,7 @@ class RobotLog:
     def name(self) -> str:
         """File name without ``.gz`` and the log suffix."""
         n = Path(self.report.path).name
-        for suffix in (".gz", ".log", ".clf", ".txt"):
+        for suffix in (".gz", ".log", ".clf", ".txt", ".bag", ".db3", ".mcap"):
             if n.endswith(suffix):
                 n = n[: -len(suffix)]
         return n
@@ -446,12 +455,20 @@ def count_nonmonotonic(t: np.ndarray) -> int:
 
 
 def read_log(path: str | Path, **kwargs) -> RobotLog:
-    """Read a CARMEN or CMU Wean Hall log, telling them apart by their first message.
+    """Read a CARMEN or CMU Wean Hall log or a ROS bag, telling them apart.
 
-    Keyword arguments go to :func:`toponav.io.carmen.read_carmen` or
-    :func:`toponav.io.cmu.read_cmu_log`.
+    A ``.bag``, ``.db3`` or ``.mcap`` file, or a folder with a
+    ``metadata.yaml``, is a bag (:func:`toponav.io.rosbag.read_bag`); a text
+    log is CMU when its first message is an ``L`` or ``O`` line, else
+    CARMEN. Keyword arguments go to the reader.
     """
     path = Path(path)
+    from toponav.io.rosbag import is_bag
+
+    if is_bag(path):
+        from toponav.io.rosbag import read_bag
+
+        return read_bag(path, **kwargs)
     fmt = sniff_log_format(path)
     if fmt == "cmu":
         from toponav.io.cmu import read_cmu_log

@@ -519,9 +519,11 @@ def localize_log(
     ss = np.random.SeedSequence(seed)
     rng_odom, rng_filter = (np.random.default_rng(s) for s in ss.spawn(2))
     ref = log.reference
-    # A reference with gaps (attached from another log) scores a run on the log's own odometry.
+    # A reference with gaps (attached from another log), or beside the robot's own odometry (a bag),
+    # scores a run on the log's own odometry; only a corrected log's odometry is made from its reference.
     partial = ref is not None and not bool(np.all(np.isfinite(ref)))
-    if ref is not None and not partial:
+    raw = bool(getattr(log, "raw_odometry", False))
+    if ref is not None and not partial and not raw:
         odom = noisy_odometry(ref, config.odom_noise[0], config.odom_noise[1], rng_odom)
         noise = tuple(config.odom_noise)
     else:
@@ -536,7 +538,7 @@ def localize_log(
             raise ConfigError(
                 "this log has no reference pose to start from: use global initialisation or give an initial pose"
             )
-    own_odometry = ref is None or partial
+    own_odometry = ref is None or partial or raw
     beam_model = config.resolved_beam_model()
     mcl_cfg = config.mcl or default_mcl_config(
         config.particles,

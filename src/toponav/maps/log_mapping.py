@@ -285,7 +285,16 @@ def map_from_log(
     ref = getattr(log, "reference", None)
     if poses == "reference" and ref is None:
         raise ConfigError("the log has no reference (corrected) poses; map it with poses='odometry'")
-    P = ref if (ref is not None and poses != "odometry") else log.odom
-    grid = build_map(log.scans, P, config, progress)
-    grid.meta["poses"] = "reference" if P is ref else "odometry"
+    use_ref = ref is not None and poses != "odometry"
+    P = np.asarray(ref if use_ref else log.odom, dtype=np.float64)
+    scans = log.scans
+    ok = np.all(np.isfinite(P), axis=1)
+    if not ok.all():  # a reference that covers only part of the log (a bag's pose topic)
+        if not ok.any():
+            raise ConfigError("no scan of the log has a finite pose to map with")
+        scans = [s for s, k in zip(scans, ok) if k]
+        P = P[ok]
+    grid = build_map(scans, P, config, progress)
+    grid.meta["poses"] = "reference" if use_ref else "odometry"
+    grid.meta["scans_mapped"] = len(scans)
     return grid

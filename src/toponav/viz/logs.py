@@ -77,7 +77,7 @@ def plot_localization(
     if has_ref:
         ref = result.reference
         ok = np.all(np.isfinite(ref), axis=1)
-        ax_map.plot(ref[ok, 0], ref[ok, 1], "-", color="tab:green", lw=1.2, label="reference (corrected)")
+        ax_map.plot(ref[ok, 0], ref[ok, 1], "-", color="tab:green", lw=1.2, label="reference")
         ax_map.plot(est[:, 0], est[:, 1], "-", color="tab:red", lw=0.7, label="MCL estimate")
         _crop(ax_map, grid, ref[ok, :2], margin)
     else:
