@@ -49,6 +49,7 @@ def test_build_floorplan(plan_png, tmp_path):
     out = tmp_path / "map.json"
     args = ["floorplan", str(plan_png), "--resolution", str(RES), "--places", str(places), "-o", str(out)]
     args += ["--png", str(tmp_path / "m.png"), "--grid-out", str(tmp_path / "plan.yaml")]
+    args += ["--nav2-route", str(tmp_path / "route.geojson")]
     res = runner.invoke(build_app, args)
     assert res.exit_code == 0, res.output
     tm = TopoMap.load(out)
@@ -60,6 +61,9 @@ def test_build_floorplan(plan_png, tmp_path):
     grid = load_ros_map(tmp_path / "plan.yaml")
     assert grid.shape == (280, 400) and grid.free.any() and grid.unknown.any()
     assert "nodes" in res.output
+    from toponav.io.route_geojson import load_route_geojson
+
+    assert load_route_geojson(tmp_path / "route.geojson") == tm
 
 
 def test_scale_points_match_resolution(plan_png, tmp_path):

@@ -4,7 +4,7 @@
 
     toponav build floorplan IMAGE (--resolution R | --scale-points X1,Y1,X2,Y2,DIST)
                             [--places places.yaml] [--robot-radius 0.25] -o MAP.json
-                            [--png OVERLAY.png] [--grid-out plan.yaml]
+                            [--png OVERLAY.png] [--grid-out plan.yaml] [--nav2-route graph.geojson]
 
 IMAGE is a floor plan drawn to scale (PNG, JPG, PGM, 1-bit). Scale points
 are pixel coordinates (x to the right, y down, as image viewers show them)
@@ -79,6 +79,9 @@ def floorplan_cmd(
     node_radius: Annotated[float, typer.Option(help="Radius of a node's region [m].")] = 3.5,
     png: Annotated[Path | None, typer.Option(help="Draw the map over the plan here.")] = None,
     grid_out: Annotated[Path | None, typer.Option(help="Also write the cleaned plan as a ROS map YAML.")] = None,
+    nav2_route: Annotated[
+        Path | None, typer.Option(help="Also write the map as a Nav2 Route Server graph (GeoJSON).")
+    ] = None,
 ) -> None:
     """Import a floor plan and build its topometric map: junctions, rooms, doors, guide points, anchors."""
     from toponav.maps.floorplan import import_floorplan
@@ -115,6 +118,11 @@ def floorplan_cmd(
 
         save_ros_map(g, grid_out)
         console.print(f"plan grid: {grid_out}")
+    if nav2_route is not None:
+        from toponav.io.route_geojson import save_route_geojson
+
+        save_route_geojson(tm, nav2_route)
+        console.print(f"route graph: {nav2_route}")
     if png is not None:
         from toponav.viz.topomap import render_topomap_png
 
