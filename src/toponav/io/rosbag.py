@@ -277,11 +277,15 @@ def read_bag(
         T = np.asarray(T_base_laser, dtype=np.float64).reshape(3)
         report.notes.append(f"T_base_laser {T.round(4).tolist()} (given)")
     else:
-        M = _chain(edges, base, laser_frame)
-        if M is None:
+        found = _chain(edges, base, laser_frame)
+        if found is None:
             T = np.zeros(3)
             report.notes.append(f"no transform {base} -> {laser_frame} in the bag: T_base_laser = 0")
         else:
+            M, used = found
+            moving = sorted(set(used) & dynamic)
+            if moving:
+                report.notes.append(f"tf {', '.join(moving)} moves during the bag: its first transform is used")
             # Upside down, the laser's y axis points to the robot's right: its beams sweep clockwise.
             flip = bool(M[2, 2] < 0.0)
             yaw = math.atan2(M[1, 0], M[0, 0])
@@ -345,12 +349,15 @@ def read_bag(
     )
 
 
-def _chain(edges: dict[str, tuple[str, np.ndarray]], base: str, frame: str | None) -> np.ndarray | None:
-    """``T_base_frame`` (4x4) from child -> (parent, T_parent_child) edges, or None when not connected."""
+def _chain(
+    edges: dict[str, tuple[str, np.ndarray]], base: str, frame: str | None
+) -> tuple[np.ndarray, list[str]] | None:
+    """``T_base_frame`` (4x4) from child -> (parent, T_parent_child) edges and the child frames of the
+    edges used, or None when the two frames are not connected."""
     if frame is None:
         return None
     if frame == base:
-        return np.eye(4)
+        return np.eye(4), []
 
     # T_root_f for every ancestor of each frame, then meet at a common ancestor.
     def ancestors(f: str) -> dict[str, np.ndarray]:
@@ -373,5 +380,6 @@ def _chain(edges: dict[str, tuple[str, np.ndarray]], base: str, frame: str | Non
     if not common:
         return None
     c = common[0]
+    used = [f for side in (a_laser, a_base) for f in list(side)[: list(side).index(c)]]
     # T_base_laser = inv(T_c_base) @ T_c_laser
-    return np.linalg.inv(a_base[c]) @ a_laser[c]
+    return np.linalg.inv(a_base[c]) @ a_laser[c], used
