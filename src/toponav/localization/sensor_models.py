@@ -116,6 +116,15 @@ def scan_endpoints_base(scan: LaserScan, max_beams: int) -> np.ndarray:
     return transform_points(np.asarray(scan.T_base_laser, dtype=np.float64), p_laser).reshape(-1, 2)
 
 
+def _kernel_inputs(particles, scan: LaserScan, endpoints_base, endpoints) -> tuple[np.ndarray, ...]:
+    """Contiguous ``(N, 3)`` particles and the end points' ``x``, ``y`` in ``base_link`` for a kernel."""
+    p = np.ascontiguousarray(particles, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise ValueError(f"particles must be (N, 3), got shape {p.shape}")
+    e = endpoints(scan) if endpoints_base is None else np.asarray(endpoints_base, dtype=np.float64)
+    return p, np.ascontiguousarray(e[:, 0]), np.ascontiguousarray(e[:, 1])
+
+
 def beam_table(field: LikelihoodField, config: LikelihoodFieldConfig, range_max: float) -> np.ndarray:
     """``(rows, cols)`` float32 table of ``pz**3`` per cell for one ``range_max`` [m]."""
     d = field.dist
@@ -197,12 +206,7 @@ class LikelihoodFieldModel:
         numpy.ndarray
             ``(N,)`` float64, each ``>= 1``; exactly 1 when no beam is usable.
         """
-        p = np.ascontiguousarray(particles, dtype=np.float64)
-        if p.ndim != 2 or p.shape[1] != 3:
-            raise ValueError(f"particles must be (N, 3), got shape {p.shape}")
-        e = self.endpoints(scan) if endpoints_base is None else np.asarray(endpoints_base, dtype=np.float64)
-        ex = np.ascontiguousarray(e[:, 0])
-        ey = np.ascontiguousarray(e[:, 1])
+        p, ex, ey = _kernel_inputs(particles, scan, endpoints_base, self.endpoints)
         flat, _ = self._table(scan.range_max)
         if out is None:
             out = np.empty(p.shape[0], dtype=np.float64)
@@ -355,12 +359,7 @@ class ProductFieldModel:
 
     def log_likelihood(self, particles, scan: LaserScan, endpoints_base: np.ndarray | None = None) -> np.ndarray:
         """``(N,)`` summed ``log pz`` of each particle (untempered)."""
-        p = np.ascontiguousarray(particles, dtype=np.float64)
-        if p.ndim != 2 or p.shape[1] != 3:
-            raise ValueError(f"particles must be (N, 3), got shape {p.shape}")
-        e = self.endpoints(scan) if endpoints_base is None else np.asarray(endpoints_base, dtype=np.float64)
-        ex = np.ascontiguousarray(e[:, 0])
-        ey = np.ascontiguousarray(e[:, 1])
+        p, ex, ey = _kernel_inputs(particles, scan, endpoints_base, self.endpoints)
         table, off = self._table(scan.range_max)
         out = np.empty(p.shape[0], dtype=np.float64)
         kernel = sum_lookups_parallel if p.shape[0] * ex.size >= PARALLEL_MIN_EVALS else sum_lookups_serial
