@@ -19,6 +19,7 @@ from toponav.localization.log_localize import (
     converged_from,
     convergence_index,
     default_mcl_config,
+    error_convergence_index,
     estimate_jumps,
     localize_log,
     noisy_odometry,
@@ -262,6 +263,29 @@ def test_global_localization_on_a_raw_log(log_map):
     err = np.hypot(*(res.estimate[k:, :2] - truth[k:, :2]).T)
     assert np.median(err) < 0.05
     assert s["converged_attainable"] and s["convergence_scan_attainable"] <= k
+
+
+def test_global_start_scored_against_a_reference_counts_errors_from_when_it_found_the_robot(log_map):
+    from dataclasses import replace
+
+    raw = make_log(reference=True, odom_frame=(50.0, -20.0, 1.0))
+    res = localize_log(replace(raw, raw_odometry=True), log_map, LogLocalizeConfig(particles=4000, global_init=True),
+                       seed=2)  # fmt: skip
+    s = res.summary
+    assert s["odometry"] == "log" and s["converged_error"] and not s["diverged"]
+    k = s["errors_from_scan"]
+    assert 0 < k < len(raw) // 4 and s["convergence_time_error_s"] == pytest.approx(raw.t[k] - raw.t[0])
+    assert np.all(res.error_m[k:] <= 1.0) and res.error_m[k - 1] > 1.0
+    assert s["median_error_m"] == pytest.approx(float(np.median(res.error_m[k:])))
+
+
+def test_error_convergence_index():
+    nan = np.nan
+    assert error_convergence_index(np.array([5.0, nan, 0.2, 3.0, nan, 0.1, 0.3]), 1.0) == 5
+    assert error_convergence_index(np.array([nan, 0.5, nan, 0.2]), 1.0) == 1
+    assert error_convergence_index(np.array([0.5, 2.0]), 1.0) is None
+    assert error_convergence_index(np.array([2.0, nan, nan]), 1.0) is None
+    assert error_convergence_index(np.full(3, nan), 1.0) is None
 
 
 def test_raw_odometry_scored_against_a_partial_reference(log_map):

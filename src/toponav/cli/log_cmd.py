@@ -168,6 +168,8 @@ def _summary_table(s: dict, name: str) -> Table:
         row("max error [cm]", 100.0 * s["max_error_m"], "{:.1f}")
         row("median heading error [deg]", math.degrees(s["median_error_rad"]), "{:.2f}")
     row("diverged", s["diverged"])
+    if s["global"] and "converged_error" in s:
+        row(f"found (error <= {s['diverge_m']:g} m from) [s]", s["convergence_time_error_s"], "{:.1f}")
     row("fit median", s["fit_median"])
     if s["global"] or s.get("median_error_m") is None:
         row("converged (strict)", s["converged"])

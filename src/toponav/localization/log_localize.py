@@ -417,6 +417,19 @@ def convergence_index(fit: np.ndarray, threshold: float, window: int) -> int | N
     return k + int(np.argmax(finite_after))
 
 
+def error_convergence_index(err: np.ndarray, limit: float) -> int | None:
+    """First scored scan (finite ``err``) after which every scored error is at most ``limit`` [m].
+
+    None when the last scored scan's error is above it, or no scan is scored.
+    """
+    err = np.asarray(err, dtype=np.float64)
+    scored = np.isfinite(err)
+    bad = np.flatnonzero(scored & (err > limit))
+    start = 0 if bad.size == 0 else int(bad[-1]) + 1
+    after = np.flatnonzero(scored[start:])
+    return None if after.size == 0 else start + int(after[0])
+
+
 def estimate_jumps(estimate, odometry, jump_m: float = 0.5, jump_rad: float = 0.3) -> np.ndarray:
     """Indices ``j`` where the estimate jumps between scans ``j`` and ``j + 1``.
 
@@ -508,7 +521,11 @@ def localize_log(
         ``last_jump_s``, and with ``attainable_search`` the same against the attainable fit
         (``converged_attainable``, ``convergence_time_attainable_s``,
         ``scans_map_limited``). On a raw log ``diverged`` means "never
-        converged", against the attainable fit when it was searched.
+        converged", against the attainable fit when it was searched. With a
+        reference and global initialisation, the errors count from the scan
+        after which every scored error stays within ``diverge_m``
+        (``converged_error``, ``convergence_time_error_s``,
+        ``errors_from_scan``), and ``diverged`` means there is no such scan.
     """
     config = config or LogLocalizeConfig()
     if config.max_scans is not None:
@@ -651,8 +668,10 @@ def localize_log(
         err = np.hypot(est[:, 0] - ref[:n, 0], est[:, 1] - ref[:n, 1])
         erad = np.abs(wrap_angle(est[:, 2] - ref[:n, 2]))
         res.error_m, res.error_rad = err, erad
-        # With global initialisation, errors count from the convergence on.
-        start_i = (k if k is not None else n) if config.global_init else 0
+        # With global initialisation, errors count from the scan after which every scored error stays
+        # within diverge_m: the reference says when the filter found the robot, whatever the fit says.
+        k_err = error_convergence_index(err, config.diverge_m) if config.global_init else 0
+        start_i = n if k_err is None else k_err
         e, a = _stats(err[start_i:]), _stats(erad[start_i:])
         summary.update(
             median_error_m=e["median"],
@@ -663,6 +682,8 @@ def localize_log(
             p95_error_rad=a["p95"],
             max_error_rad=a["max"],
             errors_from_scan=int(start_i),
+            converged_error=k_err is not None,
+            convergence_time_error_s=None if k_err is None else float(res.t[k_err] - res.t[0]),
             diverged=bool(start_i >= n or np.any(err[start_i:] > config.diverge_m)),
             diverge_m=float(config.diverge_m),
         )

@@ -98,8 +98,14 @@ def plot_localization(
         ax_err.axhline(5.0, color="0.4", ls="--", lw=0.8, label="5 cm")
         ax_err.axhline(15.0, color="0.4", ls=":", lw=0.8, label="15 cm")
         ax_err.set_ylabel("error [cm]")
-        if ok.any():
-            ax_err.set_ylim(0.0, max(20.0, float(np.percentile(100.0 * result.error_m[ok], 99.5)) * 1.1))
+        # A global start's errors before the filter found the robot would squash the rest off the scale.
+        k_err = int(s.get("errors_from_scan", 0)) if s.get("global") else 0
+        scale = ok & (np.arange(ok.size) >= k_err)
+        if scale.any():
+            ax_err.set_ylim(0.0, max(20.0, float(np.percentile(100.0 * result.error_m[scale], 99.5)) * 1.1))
+        if s.get("global") and s.get("convergence_time_error_s") is not None:
+            ax_err.axvline(x[k_err], color="tab:green", lw=1.0,
+                           label=f"found: error <= {s.get('diverge_m', 1.0):g} m from here")  # fmt: skip
         med, p95 = s.get("median_error_m"), s.get("p95_error_m")
         if med is not None:
             ax_err.set_title(f"median {100 * med:.1f} cm, p95 {100 * p95:.1f} cm", fontsize=9)
