@@ -74,6 +74,16 @@ def test_map_then_localize(corrected_log, tmp_path):
     assert (tmp_path / "run.png").stat().st_size > 1000
 
 
+def test_info(corrected_log, tmp_path):
+    out = runner.invoke(log_app, ["info", str(corrected_log), "--json", str(tmp_path / "i.json")])
+    assert out.exit_code == 0, out.output
+    doc = json.loads((tmp_path / "i.json").read_text())
+    assert doc["scans"] > 0 and doc["reference"] and doc["report"]["format"] == "carmen"
+    assert "reference poses: yes" in " ".join(out.output.split())
+    missing = runner.invoke(log_app, ["info", str(tmp_path / "none.log")])
+    assert isinstance(missing.exception, MapFormatError)
+
+
 def test_localize_errors(corrected_log, tmp_path):
     yaml_path = tmp_path / "room.yaml"
     assert runner.invoke(log_app, ["map", str(corrected_log), "-o", str(yaml_path)]).exit_code == 0

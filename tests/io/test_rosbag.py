@@ -263,3 +263,18 @@ def test_a_reference_topic_that_starts_late(tmp_path):
     res = localize_log(log, grid, LogLocalizeConfig(particles=500), seed=1)
     # Tracking starts at the first scan with a reference pose and runs on the bag's odometry.
     assert res.summary["scans"] == 59 and res.summary["median_error_m"] < 0.05
+
+
+def test_cli_info(tmp_path):
+    _write(tmp_path / "two", two_scans=True)
+    out = runner.invoke(log_app, ["info", str(tmp_path / "two"), "--json", str(tmp_path / "i.json")])
+    assert out.exit_code == 0, out.output
+    flat = " ".join(out.output.split())
+    assert "/scan_rear" in flat and "to read it: --scan-topic" in flat
+    import json
+
+    doc = json.loads((tmp_path / "i.json").read_text())
+    assert {t["topic"] for t in doc["topics"]} == {"/base_scan", "/scan_rear", "/odom", "/ground_truth", "/tf_static"}
+    one = runner.invoke(log_app, ["info", str(tmp_path / "two"), "--scan-topic", "/base_scan"])
+    flat = " ".join(one.output.split())
+    assert one.exit_code == 0 and "119 scans" in flat and "--reference-topic /ground_truth" in flat

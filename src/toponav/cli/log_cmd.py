@@ -2,6 +2,7 @@
 
 ::
 
+    toponav log info LOG [--json OUT]
     toponav log map LOG -o MAP.yaml [--resolution 0.05]
     toponav log localize LOG --map MAP.yaml [--odom-noise TRANS,ROT] [--global]
                              [--particles N] --json OUT [--plot OUT.png]
@@ -20,6 +21,7 @@ import time
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.markup import escape
@@ -101,6 +103,68 @@ def load_map(path: Path):
     if name.endswith(".dat") or name.endswith(".dat.gz"):
         return read_wean_map(path)
     return load_ros_map(path)
+
+
+@log_app.command("info")
+def info_cmd(
+    log_path: Annotated[Path, typer.Argument(metavar="LOG", help="CARMEN or CMU log (plain or gzip), or a ROS bag.")],
+    json_out: Annotated[Path | None, typer.Option("--json", help="Write the reader's report here.")] = None,
+    scan_topic: ScanTopic = None,
+    odom_topic: OdomTopic = None,
+    reference_topic: ReferenceTopic = None,
+) -> None:
+    """What a log or bag holds and what `log map` / `log localize` would take from it."""
+    from toponav.core.fileio import atomic_write_text
+    from toponav.io.rosbag import bag_topics, is_bag
+
+    doc: dict = {"path": str(log_path)}
+    if log_path.exists() and is_bag(log_path):
+        topics = bag_topics(log_path)
+        table = Table(title=f"{log_path.name}: {len(topics)} topics")
+        for col in ("topic", "type", "messages"):
+            table.add_column(col, justify="right" if col == "messages" else "left")
+        for t, mt, n in topics:
+            table.add_row(escape(t), escape(mt), str(n))
+        console.print(table)
+        doc["topics"] = [{"topic": t, "type": mt, "messages": n} for t, mt, n in topics]
+    try:
+        log = _read(
+            log_path, "auto", None, scan_topic=scan_topic, odom_topic=odom_topic, reference_topic=reference_topic
+        )
+    except ConfigError as err:
+        if "topics" not in doc:
+            raise
+        console.print(f"[yellow]to read it:[/yellow] {escape(str(err))}")
+        doc["error"] = str(err)
+    else:
+        beams = log.beam_counts()
+        s = log.scans[0]
+        console.print(
+            f"{len(log)} scans over {log.duration:.1f} s, {beams.min()}-{beams.max()} beams from "
+            f"{math.degrees(float(s.angles[0])):.1f} to {math.degrees(float(s.angles[-1])):.1f} deg, "
+            f"range_max {s.range_max:g} m, T_base_laser {np.round(s.T_base_laser, 3).tolist()}; "
+            f"reference poses: {'yes' if log.has_reference else 'no'}"
+            + (" (beside the log's own odometry)" if log.has_reference and log.raw_odometry else ""),
+            highlight=False,
+        )
+        for n, reason in log.report.examples:
+            console.print(f"  malformed at {n}: {escape(reason)}", highlight=False)
+        if "topics" in doc and not log.has_reference:
+            from toponav.io.rosbag import POSE_TYPES
+
+            poses = [t for t, mt, _ in topics if mt in POSE_TYPES and t != log.params.get("odom_topic")]
+            if poses:
+                console.print(f"pose topics to score against: --reference-topic {' | '.join(poses)}")
+        doc.update(
+            report=log.report.to_dict(),
+            scans=len(log),
+            duration_s=log.duration,
+            beams=[int(beams.min()), int(beams.max())],
+            reference=log.has_reference,
+        )
+    if json_out is not None:
+        atomic_write_text(json_out, json.dumps(doc, indent=1) + "\n")
+        console.print(f"report: {json_out}")
 
 
 @log_app.command("map")

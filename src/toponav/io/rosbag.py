@@ -62,6 +62,32 @@ def is_bag(path: str | Path) -> bool:
     return p.suffix.lower() in BAG_SUFFIXES
 
 
+def bag_topics(path: str | Path) -> list[tuple[str, str, int]]:
+    """``(topic, message type, message count)`` of every topic in a bag, sorted by topic.
+
+    Raises
+    ------
+    MapFormatError
+        When the file is not a readable bag.
+    """
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    p = Path(path)
+    if not p.exists():
+        raise MapFormatError(f"{p}: no such bag")
+    try:
+        with AnyReader(_bag_paths(p), default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+            counts: Counter = Counter()
+            types: dict[str, str] = {}
+            for c in reader.connections:
+                counts[c.topic] += int(c.msgcount)
+                types[c.topic] = c.msgtype
+    except Exception as exc:  # rosbags raises several unrelated types for a damaged or foreign file
+        raise MapFormatError(f"{p}: not a readable ROS bag ({exc})") from None
+    return [(t, types[t], counts[t]) for t in sorted(types)]
+
+
 def _bag_paths(p: Path) -> list[Path]:
     # A lone ROS 2 storage file is read through its folder when that folder is the bag.
     if p.is_file() and p.suffix.lower() in (".db3", ".mcap") and (p.parent / "metadata.yaml").exists():
