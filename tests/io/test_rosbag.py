@@ -60,7 +60,8 @@ def _scans(grid, truth, flip=False):
     return np.where(r >= RANGE_MAX, np.inf, r).astype(np.float32)  # REP 117: no return is +inf
 
 
-def _write(path, ros1=False, flip=False, two_scans=False, odom=True, ref=True, tf=True, ref_from=0):
+def _write(path, ros1=False, flip=False, two_scans=False, odom=True, ref=True, tf=True, ref_from=0,
+           ref_as_odometry=False, odom_delay=0.0, scan_frame="laser", range_max=RANGE_MAX):
     grid = _world()
     t, truth, od = _drive()
     # Scans come 0.05 s after each odometry message, from where the robot is then.
@@ -96,10 +97,10 @@ def _write(path, ros1=False, flip=False, two_scans=False, odom=True, ref=True, t
                 covariance=np.zeros(36)),
         )  # fmt: skip
 
-    def scan_msg(stamp, r, frame="laser"):
+    def scan_msg(stamp, r, frame=scan_frame):
         return T["sensor_msgs/msg/LaserScan"](
             header=header(stamp, frame), angle_min=ANGLE_MIN, angle_max=ANGLE_MIN + ANGLE_INC * (N_BEAMS - 1),
-            angle_increment=ANGLE_INC, time_increment=0.0, scan_time=0.1, range_min=0.05, range_max=RANGE_MAX,
+            angle_increment=ANGLE_INC, time_increment=0.0, scan_time=0.1, range_min=0.05, range_max=range_max,
             ranges=r, intensities=np.zeros(0, dtype=np.float32),
         )  # fmt: skip
 
@@ -123,8 +124,11 @@ def _write(path, ros1=False, flip=False, two_scans=False, odom=True, ref=True, t
         if two_scans:
             msgs.append(("/scan_rear", "sensor_msgs/msg/LaserScan", t[i] + 0.05, scan_msg(t[i] + 0.05, ranges[i])))
         if odom:
-            msgs.append(("/odom", "nav_msgs/msg/Odometry", t[i], odom_msg(t[i], od[i], "odom")))
-        if ref and i >= ref_from:
+            ts_o = t[i] + odom_delay
+            msgs.append(("/odom", "nav_msgs/msg/Odometry", ts_o, odom_msg(ts_o, od[i], "odom")))
+        if ref and i >= ref_from and ref_as_odometry:
+            msgs.append(("/ground_truth", "nav_msgs/msg/Odometry", t[i], odom_msg(t[i], truth[i], "map")))
+        elif ref and i >= ref_from:
             ps = T["geometry_msgs/msg/PoseStamped"](header=header(t[i], "map"), pose=pose(truth[i]))
             msgs.append(("/ground_truth", "geometry_msgs/msg/PoseStamped", t[i], ps))
     msgs.sort(key=lambda m: m[2])
@@ -278,3 +282,35 @@ def test_cli_info(tmp_path):
     one = runner.invoke(log_app, ["info", str(tmp_path / "two"), "--scan-topic", "/base_scan"])
     flat = " ".join(one.output.split())
     assert one.exit_code == 0 and "119 scans" in flat and "--reference-topic /ground_truth" in flat
+
+
+def test_a_ground_truth_odometry_topic_is_not_the_robots_odometry(tmp_path):
+    grid, truth = _write(tmp_path / "gt", ref_as_odometry=True)
+    log = read_bag(tmp_path / "gt", reference_topic="/ground_truth")
+    assert log.params["odom_topic"] == "/odom" and np.allclose(log.reference, truth[:119], atol=1e-6)
+    assert read_bag(tmp_path / "gt").params["odom_topic"] == "/odom"  # /odom first among several
+    with pytest.raises(ConfigError, match="both are /ground_truth"):
+        read_bag(tmp_path / "gt", odom_topic="/ground_truth", reference_topic="/ground_truth")
+
+
+def test_frame_slashes_infinite_range_max_and_a_given_offset_on_a_flipped_laser(tmp_path):
+    grid, truth = _write(tmp_path / "odd", flip=True, scan_frame="/laser", range_max=math.inf)
+    log = read_bag(tmp_path / "odd", reference_topic="/ground_truth", T_base_laser=LASER)
+    s = log.scans[10]
+    assert math.isfinite(s.range_max) and np.isfinite(s.ranges[s.valid()]).all()
+    assert any("upside down by tf" in n for n in log.report.notes)
+    from toponav.localization.log_localize import ScanFit
+
+    assert ScanFit(grid, 2.0)(log.reference[50], log.scans[50]) > 0.95
+
+
+def test_info_reports_a_bag_it_cannot_read(tmp_path):
+    _write(tmp_path / "late", odom_delay=50.0)
+    out = runner.invoke(log_app, ["info", str(tmp_path / "late"), "--json", str(tmp_path / "i.json")])
+    assert out.exit_code == 0, out.output
+    assert "falls within the odometry" in " ".join(out.output.split())
+    import json
+
+    assert "odometry" in json.loads((tmp_path / "i.json").read_text())["error"]
+    res = runner.invoke(log_app, ["map", str(tmp_path / "late"), "-o", str(tmp_path / "m.yaml"), "--max-scans", "0"])
+    assert isinstance(res.exception, ConfigError) and "--max-scans" in str(res.exception)

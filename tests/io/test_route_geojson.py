@@ -141,3 +141,53 @@ def test_cli_export_import_and_plan(plan_map, tmp_path):
     junk = runner.invoke(app, ["route", "import", str(tmp_path / "junk.geojson"), "-o", str(tmp_path / "x.json")])
     assert isinstance(junk.exception, MapFormatError) and "not valid JSON" in str(junk.exception)
     assert not (tmp_path / "x.json").exists()
+
+
+def test_edited_exports_and_nav2_ids(plan_map):
+    """A toponav export edited as a Nav2 user would: what the features say wins."""
+
+    def edges_of(d):
+        return [f for f in d["features"] if "startid" in f["properties"]]
+
+    d = topomap_to_geojson(plan_map)
+    first = edges_of(d)[0]["properties"]
+    u, v = first["startid"], first["endid"]
+    d["features"].remove(edges_of(d)[0])  # one direction deleted: a one-way edge now
+    m = topomap_from_geojson(d, "edited.geojson")
+    ids = {n.id: i for i, n in enumerate(plan_map.nodes)}
+    back = {i: n for n, i in ids.items()}
+    assert m.directed and not m.has_edge(back[u], back[v]) and m.has_edge(back[v], back[u])
+    d = topomap_to_geojson(plan_map)
+    edges_of(d)[1]["properties"]["cost"] = 100.0  # the return direction made dearer
+    m = topomap_from_geojson(d, "edited.geojson")
+    assert m.directed and m.edge(back[v], back[u]).cost == 100.0 and m.edge(back[u], back[v]).cost < 100.0
+    # Nav2 node ids survive a round trip through toponav.
+    hand = _hand_graph()
+    for f in hand["features"]:
+        p = f["properties"]
+        for key in ("id", "startid", "endid"):
+            if key in p and (key != "id" or "startid" not in p):
+                p[key] += 100
+    out = topomap_to_geojson(topomap_from_geojson(hand, "hand.geojson"))
+    assert sorted(f["properties"]["id"] for f in out["features"] if "startid" not in f["properties"]) == [
+        100, 101, 102, 103, 104]
+
+
+@pytest.mark.parametrize(
+    "mutate, field",
+    [
+        (lambda d: d["features"].append(dict(d["features"][5])), "features[15]"),  # a parallel arc
+        (lambda d: d["features"][0]["properties"].update(metadata={"toponav": {"attrs": [1]}}),
+         "features[0].properties.metadata.toponav.attrs"),
+        (lambda d: d["features"][0]["properties"].update(metadata={"toponav": {"attrs": {"pose": 1}}}),
+         "features[0]"),
+        (lambda d: d["features"][5]["properties"].update(metadata={"toponav": {"attrs": {"cost": 3}}}),
+         "features[5]"),
+        (lambda d: d.update(toponav={"attrs": "x"}), "toponav.attrs"),
+    ],
+)
+def test_bad_toponav_fields_name_the_feature(mutate, field):
+    d = _hand_graph()
+    mutate(d)
+    with pytest.raises(MapFormatError, match="^bad.geojson: " + re.escape(field)):
+        topomap_from_geojson(d, "bad.geojson")

@@ -80,6 +80,8 @@ def _read(log_path: Path, poses: str, max_scans: int | None, **topics: str | Non
     from toponav.io.logs import read_log
     from toponav.io.rosbag import is_bag
 
+    if max_scans is not None and max_scans < 1:
+        raise ConfigError(f"--max-scans: expected an integer >= 1, got {max_scans}")
     if not log_path.exists():
         raise MapFormatError(f"{log_path}: no such log file")
     given = {k: v for k, v in topics.items() if v is not None}
@@ -131,7 +133,7 @@ def info_cmd(
         log = _read(
             log_path, "auto", None, scan_topic=scan_topic, odom_topic=odom_topic, reference_topic=reference_topic
         )
-    except ConfigError as err:
+    except (ConfigError, MapFormatError) as err:
         if "topics" not in doc:
             raise
         console.print(f"[yellow]to read it:[/yellow] {escape(str(err))}")
@@ -198,8 +200,8 @@ def map_cmd(
         )
     t0 = time.perf_counter()
     with _progress() as progress:
-        bar = progress.add_task(f"mapping {log.name}", total=len(log))
-        grid = map_from_log(log, cfg, progress=lambda done, total: progress.update(bar, completed=done))
+        bar = progress.add_task(f"mapping {log.name}", total=None)
+        grid = map_from_log(log, cfg, progress=lambda done, total: progress.update(bar, completed=done, total=total))
     save_ros_map(grid, out)
     rows, cols = grid.shape
     console.print(

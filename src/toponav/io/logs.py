@@ -434,7 +434,7 @@ def make_scans(
         r = np.asarray(r, dtype=np.float64)
         if no_return is not None:
             rmax = float(no_return)
-        elif range_max_hint is not None and range_max_hint[i] > 0:
+        elif range_max_hint is not None and range_max_hint[i] > 0 and np.isfinite(range_max_hint[i]):
             rmax = float(range_max_hint[i])
         else:
             finite = r[np.isfinite(r)]

@@ -19,7 +19,8 @@ A bag is read with the ``rosbags`` library (no ROS install): ROS 1
   (``base_link`` by default) to the scan's frame, projected onto the plane.
   A laser mounted upside down (its z axis pointing down) has its beam
   angles mirrored. When the bag holds no such chain the offset is zero and
-  the report says so; ``T_base_laser`` overrides it.
+  the report says so; ``T_base_laser`` overrides the offset (whether the
+  laser hangs upside down is still read from tf).
 - **Reference poses** (optional): a ``nav_msgs/Odometry``,
   ``geometry_msgs/PoseStamped`` or ``PoseWithCovarianceStamped`` topic
   (ground truth, a SLAM or AMCL pose), interpolated at the scans, NaN where
@@ -208,7 +209,7 @@ def read_bag(
     """
     p = Path(path)
     if poses not in ("auto", "raw"):
-        raise ConfigError(f"poses: a bag's reference poses come from its reference topic; got {poses!r}")
+        raise ConfigError(f"--poses: a bag's reference poses come from --reference-topic; got {poses!r}")
     if not p.exists():
         raise MapFormatError(f"{p}: no such bag")
     from rosbags.highlevel import AnyReader
@@ -226,12 +227,16 @@ def read_bag(
         if s_topic is None:
             listing = ", ".join(sorted(topics)) or "none"
             raise MapFormatError(f"{p}: no sensor_msgs/LaserScan topic (topics: {listing})")
-        o_topic = _choose(topics, odom_topic, (ODOM_TYPE,), "--odom-topic", p, "/odom")
-        if o_topic is None:
-            raise ConfigError(f"--odom-topic: {p} has no nav_msgs/Odometry topic; the scans need odometry")
         r_topic = None
         if reference_topic is not None:
             r_topic = _choose(topics, reference_topic, POSE_TYPES, "--reference-topic", p, None)
+        # A ground-truth topic is often an Odometry too: it is not a candidate for the robot's odometry.
+        odom_topics = {k: v for k, v in topics.items() if k != r_topic}
+        if odom_topic is not None and odom_topic == r_topic:
+            raise ConfigError(f"--odom-topic and --reference-topic: both are {r_topic}; the reference must be another")
+        o_topic = _choose(odom_topics, odom_topic, (ODOM_TYPE,), "--odom-topic", p, "/odom")
+        if o_topic is None:
+            raise ConfigError(f"--odom-topic: {p} has no nav_msgs/Odometry topic; the scans need odometry")
         tf_topics = {k for k, v in topics.items() if v in TF_TYPES}
         wanted = {s_topic, o_topic, *tf_topics} | ({r_topic} if r_topic else set())
         conns = [c for c in reader.connections if c.topic in wanted]
@@ -244,20 +249,21 @@ def read_bag(
         edges: dict[str, tuple[str, np.ndarray]] = {}
         dynamic: set[str] = set()
         for conn, _, raw in reader.messages(connections=conns):
+            if conn.topic == s_topic and max_scans is not None and len(ranges) >= max_scans:
+                continue
             report.lines += 1
             try:
                 msg = reader.deserialize(raw, conn.msgtype)
                 if conn.topic == s_topic:
-                    if max_scans is not None and len(ranges) >= max_scans:
-                        continue
                     n = len(msg.ranges)
                     if n == 0 or not (msg.angle_increment != 0.0 and math.isfinite(msg.angle_increment)):
                         raise ValueError(f"{n} ranges, angle_increment {msg.angle_increment}")
                     ranges.append(np.asarray(msg.ranges, dtype=np.float64))
                     angles.append(msg.angle_min + msg.angle_increment * np.arange(n))
                     t_scan.append(_stamp(msg.header))
-                    hints.append(float(msg.range_max))
-                    frames.add(msg.header.frame_id)
+                    rmax = float(msg.range_max)
+                    hints.append(rmax if math.isfinite(rmax) and rmax > 0.0 else 0.0)  # 0: no hint
+                    frames.add(msg.header.frame_id.lstrip("/"))
                     range_min = float(msg.range_min) if range_min is None else min(range_min, float(msg.range_min))
                 elif conn.topic == o_topic:
                     ts, pose = _pose_of(msg, conn.msgtype)
@@ -299,11 +305,13 @@ def read_bag(
     if len(frames) > 1:
         raise MapFormatError(f"{p}: the scans on {s_topic} come from several frames: {', '.join(sorted(frames))}")
     flip = False
+    found = _chain(edges, base, laser_frame)
     if T_base_laser is not None:
         T = np.asarray(T_base_laser, dtype=np.float64).reshape(3)
-        report.notes.append(f"T_base_laser {T.round(4).tolist()} (given)")
+        # The given offset replaces the tf's; whether the laser hangs upside down still comes from tf.
+        flip = found is not None and bool(found[0][2, 2] < 0.0)
+        report.notes.append(f"T_base_laser {T.round(4).tolist()} (given" + (", upside down by tf)" if flip else ")"))
     else:
-        found = _chain(edges, base, laser_frame)
         if found is None:
             T = np.zeros(3)
             report.notes.append(f"no transform {base} -> {laser_frame} in the bag: T_base_laser = 0")

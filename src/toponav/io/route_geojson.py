@@ -8,8 +8,9 @@ edge scorers may ``overridable`` it; anything else lives under
 ``metadata`` (``name``, the semantic ``class``, ``speed_limit``, ...).
 Every Nav2 edge is one-way.
 
-Export (:func:`topomap_to_geojson`): nodes get ids ``0 .. n-1`` in map order,
-edges the ids after them; an undirected edge becomes two features, one per
+Export (:func:`topomap_to_geojson`): nodes keep their ids when they all are
+integers (a graph read from Nav2: route requests name node ids), else get
+``0 .. n-1`` in map order; edges are numbered after them; an undirected edge becomes two features, one per
 direction, with its polyline as the geometry (reversed for the return
 direction), its cost as ``cost`` (``overridable: true``, so Nav2's
 ``DistanceScorer`` may score it itself). A node's place name goes to
@@ -21,9 +22,10 @@ Import (:func:`topomap_from_geojson`) also takes graphs drawn for Nav2 by
 hand or by other tools: node ids become strings, ``metadata.name`` a place
 name (when no other node has it), ``metadata.class`` the kind; an edge
 whose reverse exists with the same cost makes one undirected edge, and a
-graph with any one-way edge becomes a directed map. Nav2 fields without a
-TopoMap counterpart are kept under ``attrs["nav2"]``. Errors name the file,
-the feature and the field.
+graph with any one-way edge (or a reverse of another cost) becomes a
+directed map. Nav2 fields without a TopoMap counterpart are kept under
+``attrs["nav2"]``; edge ids are not kept (they are renumbered on export).
+Errors name the file, the feature and the field.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from toponav.core.errors import MapFormatError
+from toponav.core.errors import ConfigError, MapFormatError
 from toponav.core.fileio import atomic_write_text
 from toponav.topology.graph import TopoMap, polyline_length
 
@@ -47,7 +49,7 @@ _SAME = 1e-6  # [m] an edge geometry end this close to its node starts there
 
 def topomap_to_geojson(topomap: TopoMap, name: str = "graph") -> dict:
     """The map as a Nav2 route graph (a GeoJSON ``FeatureCollection`` dict)."""
-    ids = {n.id: i for i, n in enumerate(topomap.nodes)}
+    ids = _nav2_node_ids(topomap)
     features: list[dict] = []
     for n in topomap.nodes:
         meta: dict[str, Any] = {}
@@ -62,7 +64,7 @@ def topomap_to_geojson(topomap: TopoMap, name: str = "graph") -> dict:
                 "geometry": {"type": "Point", "coordinates": [float(n.pose[0]), float(n.pose[1])]},
             }
         )
-    k = len(ids)
+    k = max(ids.values(), default=-1) + 1
     for e in topomap.edges:
         directions = [(e.source, e.target, e.path, False)]
         if not topomap.directed:
@@ -90,6 +92,15 @@ def topomap_to_geojson(topomap: TopoMap, name: str = "graph") -> dict:
         "toponav": {"directed": topomap.directed, "frame": topomap.frame, "attrs": topomap.attrs},
         "features": features,
     }
+
+
+def _nav2_node_ids(topomap: TopoMap) -> dict[str, int]:
+    """Node id -> Nav2 id: the ids themselves when all are non-negative integers (a graph read from
+    Nav2 keeps its ids, which route requests name), else 0 .. n-1 in map order."""
+    nodes = topomap.nodes
+    if nodes and all(n.id.isdigit() and str(int(n.id)) == n.id for n in nodes):
+        return {n.id: int(n.id) for n in nodes}
+    return {n.id: i for i, n in enumerate(nodes)}
 
 
 def save_route_geojson(topomap: TopoMap, path: str | Path, name: str | None = None) -> None:
@@ -236,8 +247,6 @@ def topomap_from_geojson(data: Any, source: str = "<geojson>") -> TopoMap:
     frames = Counter(str(n["props"].get("frame", "map")) for n in nodes.values())
     frame = str(own.get("frame", frames.most_common(1)[0][0]))
     names = Counter(meta_of(n["props"], n["where"]).get("name") for n in nodes.values())
-    # Directed unless every edge has a reverse twin of the same cost (or the file says so).
-    arcs = {(e["u"], e["v"]): e for e in edges}
     for e in edges:
         for end in ("u", "v"):
             if e[end] not in nodes:
@@ -245,22 +254,39 @@ def topomap_from_geojson(data: Any, source: str = "<geojson>") -> TopoMap:
                 raise _fail(source, f"{e['where']}.properties.{key}", f"no node with id {e[end]}")
         if e["u"] == e["v"]:
             raise _fail(source, f"{e['where']}.properties", f"edge from node {e['u']} to itself")
-    if "directed" in own:
-        directed = bool(own["directed"])
-    else:
-        directed = any(
-            (e["v"], e["u"]) not in arcs or arcs[(e["v"], e["u"])]["cost"] != e["cost"] for e in edges
-        )
-    m = TopoMap(directed=directed, frame=frame, attrs=dict(own.get("attrs", {})) if own else {})
+    by_arc: dict[tuple[int, int], dict] = {}
+    for e in edges:
+        if (e["u"], e["v"]) in by_arc:
+            first = by_arc[(e["u"], e["v"])]["where"]
+            raise _fail(source, e["where"], f"a second edge from node {e['u']} to node {e['v']} (first: {first})")
+        by_arc[(e["u"], e["v"])] = e
+    # Directed when any edge lacks a reverse twin of the same cost, or the file says so.
+    one_way = any((e["v"], e["u"]) not in by_arc or by_arc[(e["v"], e["u"])]["cost"] != e["cost"] for e in edges)
+    directed = one_way or own.get("directed") is True
+    own_attrs = own.get("attrs", {})
+    if not isinstance(own_attrs, Mapping):
+        raise _fail(source, "toponav.attrs", f"expected an object, got {type(own_attrs).__name__}")
+    m = TopoMap(directed=directed, frame=frame, attrs=dict(own_attrs))
+
+    def mine_of(meta: dict, where: str) -> dict:
+        mine = meta.pop("toponav", None)
+        if mine is None:
+            return {}
+        if not isinstance(mine, Mapping):
+            raise _fail(source, f"{where}.properties.metadata.toponav", f"expected an object, got {mine!r}")
+        if not isinstance(mine.get("attrs", {}), Mapping):
+            raise _fail(source, f"{where}.properties.metadata.toponav.attrs", "expected an object")
+        return dict(mine)
+
     node_id: dict[int, str] = {}
     for fid, n in nodes.items():
-        meta = meta_of(n["props"], n["where"])
-        mine = meta.pop("toponav", None)
+        where = n["where"]
+        meta = meta_of(n["props"], where)
+        mine = mine_of(meta, where)
         name = meta.pop("name", None)
         kind = meta.pop("class", "node")
         extra = {k: v for k, v in n["props"].items() if k not in ("id", "frame", "metadata")}
         nav2 = {k: v for k, v in (("metadata", meta), *extra.items()) if v is not None and v != {}}
-        mine = mine if isinstance(mine, Mapping) else {}
         nid = str(mine.get("id", fid))
         yaw, radius, attrs = mine.get("yaw", 0.0), mine.get("radius", 0.0), dict(mine.get("attrs", {}))
         if nav2:
@@ -269,31 +295,34 @@ def topomap_from_geojson(data: Any, source: str = "<geojson>") -> TopoMap:
             attrs.setdefault("nav2", {}).setdefault("metadata", {})["name"] = name
             name = None
         if nid in node_id.values():
-            raise _fail(source, f"{n['where']}.properties.metadata.toponav.id", f"node id {nid!r} is used twice")
+            raise _fail(source, f"{where}.properties.metadata.toponav.id", f"node id {nid!r} is used twice")
         node_id[fid] = nid
-        m.add_node(nid, [n["xy"][0], n["xy"][1], _num(yaw, source, f"{n['where']} yaw")], name=name,
-                   kind=str(kind), radius=_num(radius, source, f"{n['where']} radius", nonneg=True),
-                   **attrs)  # fmt: skip
-    for e in edges:
-        meta = meta_of(e["props"], e["where"])
-        mine = meta.pop("toponav", None)
-        if not directed and isinstance(mine, Mapping) and mine.get("reverse"):
-            continue  # the return direction of an undirected edge written by topomap_to_geojson
+        pose = [n["xy"][0], n["xy"][1], _num(yaw, source, f"{where}.properties.metadata.toponav.yaw")]
+        radius = _num(radius, source, f"{where}.properties.metadata.toponav.radius", nonneg=True)
+        try:
+            m.add_node(nid, pose, name=name, kind=str(kind), radius=radius, **attrs)
+        except (ConfigError, TypeError, ValueError) as err:
+            raise _fail(source, where, str(err)) from None
+    # The return direction toponav writes for an undirected edge comes after its forward one.
+    for e in sorted(edges, key=lambda e: bool((meta_of(e["props"], e["where"]).get("toponav") or {}).get("reverse"))):
+        where = e["where"]
+        meta = meta_of(e["props"], where)
+        mine = mine_of(meta, where)
         u, v = node_id[e["u"]], node_id[e["v"]]
         if not directed and m.has_edge(u, v):
             continue  # the twin of an edge already added
         a, b = m.node(u).xy, m.node(v).xy
         path = _edge_path(e["pts"], a, b)
-        if isinstance(mine, Mapping):
-            length = _num(mine.get("length", polyline_length(path)), source, f"{e['where']} length", nonneg=True)
-            attrs = dict(mine.get("attrs", {}))
-        else:
-            length, attrs = polyline_length(path), {}
+        length = _num(mine.get("length", polyline_length(path)), source, f"{where} length", nonneg=True)
+        attrs = dict(mine.get("attrs", {}))
         extra = {k: v for k, v in e["props"].items() if k not in ("id", "startid", "endid", "cost", "metadata")}
-        if isinstance(mine, Mapping):
+        if mine:
             extra.pop("overridable", None)
         nav2 = {k: v for k, v in (("metadata", meta), *extra.items()) if v is not None and v != {}}
         if nav2:
             attrs["nav2"] = nav2
-        m.add_edge(u, v, length=length, cost=e["cost"], path=path, **attrs)
+        try:
+            m.add_edge(u, v, length=length, cost=e["cost"], path=path, **attrs)
+        except (ConfigError, TypeError, ValueError) as err:
+            raise _fail(source, where, str(err)) from None
     return m

@@ -192,7 +192,7 @@ class LogLocalizeConfig:
     mcl
         Filter parameters; None derives them with :func:`default_mcl_config`.
     beam_model
-        ``"product"`` (:class:`ProductFieldModel`), ``"amcl"`` (the filter's
+        ``"product"`` (:class:`~toponav.localization.sensor_models.ProductFieldModel`), ``"amcl"`` (the filter's
         own AMCL likelihood field, ``1 + sum pz**3``, with augmented-MCL
         recovery for global initialisation) or ``"auto"``: ``product`` when
         tracking, ``amcl`` for global initialisation. On the Wean logs the
@@ -206,7 +206,7 @@ class LogLocalizeConfig:
         odometry and global search meet unmodelled people and doors, and a
         sharper posterior then locks onto a slightly wrong pose).
     floor
-        Of the product model (:class:`ProductFieldConfig`); None: on exactly
+        Of the product model (:class:`~toponav.localization.sensor_models.ProductFieldConfig`); None: on exactly
         when the filter runs recovery (which needs absolute scores).
     max_scans
         Use only the first scans (an excerpt).
@@ -670,8 +670,8 @@ def localize_log(
         res.error_m, res.error_rad = err, erad
         # With global initialisation, errors count from the scan after which every scored error stays
         # within diverge_m: the reference says when the filter found the robot, whatever the fit says.
-        k_err = error_convergence_index(err, config.diverge_m) if config.global_init else 0
-        start_i = n if k_err is None else k_err
+        k_err = error_convergence_index(err, config.diverge_m)
+        start_i = (n if k_err is None else k_err) if config.global_init else 0
         e, a = _stats(err[start_i:]), _stats(erad[start_i:])
         summary.update(
             median_error_m=e["median"],

@@ -139,9 +139,11 @@ class MCLConfig:
                 raise ConfigError(f"{name} must be a positive number, got {v!r}")
         self.sensor()  # validates the sensor-model fields
         try:
-            SENSOR_MODELS.get(self.sensor_model)
+            model = SENSOR_MODELS.get(self.sensor_model)
         except UnknownName as exc:
             raise ConfigError(f"sensor_model: {exc}") from None
+        if not callable(getattr(model, "from_mcl", None)):
+            raise ConfigError(f"sensor_model {self.sensor_model!r} cannot be built from an MCLConfig (no from_mcl)")
         if not (self.temperature > 0.0 and np.isfinite(self.temperature)):
             raise ConfigError(f"temperature must be a positive number, got {self.temperature!r}")
         if self.sensor_model == "likelihood_field_product" and self.recovery and self.floor is False:

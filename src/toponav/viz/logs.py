@@ -43,7 +43,9 @@ def plot_log_map(
     plot_grid(ax, grid)
     ax.plot(P[:, 0], P[:, 1], "-", color="tab:blue", lw=0.7, label="poses")
     if P.shape[0]:
-        ax.plot(P[0, 0], P[0, 1], "o", color="tab:green", ms=5, label="start")
+        first = np.flatnonzero(np.all(np.isfinite(P), axis=1))
+        if first.size:  # a reference that covers only part of the log starts later
+            ax.plot(P[first[0], 0], P[first[0], 1], "o", color="tab:green", ms=5, label="start")
     _crop(ax, grid, P[:, :2], margin + 10.0)
     ax.legend(loc="upper right", fontsize=8)
     if title:
