@@ -74,6 +74,19 @@ def test_map_then_localize(corrected_log, tmp_path):
     assert (tmp_path / "run.png").stat().st_size > 1000
 
 
+def test_map_with_scan_matching(corrected_log, tmp_path):
+    args = ["map", str(corrected_log), "-o", str(tmp_path / "sm.yaml"), "--scan-match", "--odom-noise", "0.1,0.1",
+            "--poses-out", str(tmp_path / "p.json"), "--png", str(tmp_path / "sm.png")]  # fmt: skip
+    res = runner.invoke(log_app, args)
+    assert res.exit_code == 0, res.output
+    doc = json.loads((tmp_path / "p.json").read_text())
+    assert len(doc["scans_records"]) == 30 and doc["odom_noise"] == [0.1, 0.1]
+    assert doc["scan_matched_error_m"]["median"] < doc["odometry_error_m"]["median"]
+    assert "scan-matched odometry poses" in " ".join(res.output.split())
+    bad = runner.invoke(log_app, ["map", str(corrected_log), "-o", str(tmp_path / "x.yaml"), "--odom-noise", "0.1,0.1"])
+    assert isinstance(bad.exception, ConfigError) and "only with --scan-match" in str(bad.exception)
+
+
 def test_info(corrected_log, tmp_path):
     out = runner.invoke(log_app, ["info", str(corrected_log), "--json", str(tmp_path / "i.json")])
     assert out.exit_code == 0, out.output

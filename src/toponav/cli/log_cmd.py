@@ -29,6 +29,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from toponav.core.errors import ConfigError, MapFormatError
+from toponav.core.se2 import compose, inverse
 
 log_app = typer.Typer(help="Robot logs: build maps from them, localize along them.", no_args_is_help=True)
 console = Console()
@@ -184,24 +185,53 @@ def map_cmd(
     odom_topic: OdomTopic = None,
     reference_topic: ReferenceTopic = None,
     png: Annotated[Path | None, typer.Option(help="Also draw the map with its poses here.")] = None,
+    scan_match: Annotated[
+        bool,
+        typer.Option(
+            "--scan-match", help="Correct the odometry by matching each scan against the map so far, and map with it."
+        ),
+    ] = False,
+    odom_noise: Annotated[
+        str | None,
+        typer.Option(help="With --scan-match on a corrected log: TRANS,ROT relative noise added to its odometry."),
+    ] = None,
+    seed: Annotated[int, typer.Option(help="Seeds --odom-noise.")] = 0,
+    poses_out: Annotated[Path | None, typer.Option(help="With --scan-match: write the corrected poses (JSON).")] = None,
 ) -> None:
-    """Build an occupancy grid from a log with its own poses and write it as a ROS map."""
+    """Build an occupancy grid from a log with its own poses and write it as a ROS map.
+
+    The poses are the log's reference (corrected) poses when it has them, else its odometry; with
+    --scan-match, the odometry corrected by scan-to-map matching (for raw logs and bags).
+    """
     from toponav.io.ros_map import save_ros_map
     from toponav.maps.log_mapping import LogMappingConfig, map_from_log
 
     cfg = LogMappingConfig(resolution=resolution, max_range=max_range, free_cap=free_cap)
+    if (odom_noise is not None or poses_out is not None) and not scan_match:
+        raise ConfigError("--odom-noise and --poses-out: only with --scan-match")
+    noise = None if odom_noise is None else _floats(odom_noise, 2, "--odom-noise")
     log = _read(
         log_path, poses, max_scans, scan_topic=scan_topic, odom_topic=odom_topic, reference_topic=reference_topic
     )
-    if not log.has_reference:
+    if noise is not None and (log.reference is None or log.raw_odometry):
+        raise ConfigError("--odom-noise: only for a corrected log (its odometry is made from the reference)")
+    if not log.has_reference and not scan_match:
         console.print(
             "[yellow]warning:[/yellow] the log has no corrected poses; mapping with raw odometry "
-            "(the map is only as good as the odometry)"
+            "(the map is only as good as the odometry; --scan-match corrects it)"
         )
     t0 = time.perf_counter()
+    P = None
     with _progress() as progress:
         bar = progress.add_task(f"mapping {log.name}", total=None)
-        grid = map_from_log(log, cfg, progress=lambda done, total: progress.update(bar, completed=done, total=total))
+
+        def report(done: int, total: int) -> None:
+            progress.update(bar, completed=done, total=total)
+
+        if scan_match:
+            grid, P = _scan_matched_map(log, cfg, noise, seed, report, poses_out)
+        else:
+            grid = map_from_log(log, cfg, progress=report)
     save_ros_map(grid, out)
     rows, cols = grid.shape
     console.print(
@@ -213,9 +243,49 @@ def map_cmd(
     if png is not None:
         from toponav.viz.logs import plot_log_map
 
-        P = log.reference if grid.meta["poses"] == "reference" else log.odom
+        if P is None:
+            P = log.reference if grid.meta["poses"] == "reference" else log.odom
         plot_log_map(grid, P, png, title=f"{log.name}: map from {grid.meta['poses']} poses")
         console.print(f"picture: {png}")
+
+
+def _scan_matched_map(log, cfg, noise, seed: int, report, poses_out: Path | None):
+    """The map and the poses of --scan-match; figures against the reference when the log has one."""
+    from toponav.core.fileio import atomic_write_text
+    from toponav.localization.log_localize import noisy_odometry
+    from toponav.localization.scan_match_mapping import ScanMatchMappingConfig, scan_matched_poses
+
+    odom = log.odom
+    if noise is not None:
+        odom = noisy_odometry(log.reference, noise[0], noise[1], np.random.default_rng(seed))
+    res = scan_matched_poses(log.scans, odom, ScanMatchMappingConfig(mapping=cfg), progress=report)
+    st = res.stats
+    doc: dict = {"log": str(log.report.path), "odom_noise": None if noise is None else list(noise), **st}
+    line = f"scan matching: {st['matched']} of {st['added'] - 1} matched scans accepted"
+    ref = log.reference
+    if ref is not None and np.all(np.isfinite(ref[0])):
+        # Both start at the first reference pose only for a corrected log; align the start otherwise.
+        T = compose(ref[0], inverse(odom[0]))
+        for name, P in (("odometry", odom), ("scan_matched", res.poses)):
+            e = np.hypot(*(compose(T, P)[:, :2] - ref[:, :2]).T)
+            e = e[np.isfinite(e)]
+            doc[f"{name}_error_m"] = {"median": float(np.median(e)), "p95": float(np.percentile(e, 95)),
+                                      "max": float(e.max())}  # fmt: skip
+        a, b = doc["odometry_error_m"], doc["scan_matched_error_m"]
+        line += (
+            f"; position error against the reference (start aligned): odometry median {a['median']:.2f} m, "
+            f"p95 {a['p95']:.2f} m; scan-matched median {b['median']:.2f} m, p95 {b['p95']:.2f} m"
+        )
+    console.print(line, highlight=False)
+    if poses_out is not None:
+        doc["scans_records"] = [
+            {"t": float(log.t[i]), "pose": res.poses[i].tolist(), "matched": bool(res.matched[i]),
+             "added": bool(res.added[i])}
+            for i in range(len(log))
+        ]  # fmt: skip
+        atomic_write_text(poses_out, json.dumps(doc, indent=1) + "\n")
+        console.print(f"poses: {poses_out}")
+    return res.grid, res.poses
 
 
 def _summary_table(s: dict, name: str) -> Table:

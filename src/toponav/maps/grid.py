@@ -10,6 +10,7 @@ YAML origin: the pose ``(x, y, yaw)`` of the lower-left corner of cell
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -212,6 +213,21 @@ class OccupancyGrid:
     def with_data(self, data: np.ndarray) -> OccupancyGrid:
         """A copy with new cell data on the same geometry."""
         return OccupancyGrid(data, self.geometry, self.occupied_thresh, self.free_thresh, dict(self.meta))
+
+    def cropped(self, margin: int = 0) -> OccupancyGrid:
+        """The smallest sub-grid holding every known cell, plus ``margin`` cells; the same map frame."""
+        known = np.argwhere(self.data != UNKNOWN)
+        if known.size == 0:
+            return self
+        r0, c0 = np.maximum(known.min(axis=0) - int(margin), 0)
+        r1, c1 = np.minimum(known.max(axis=0) + int(margin) + 1, self.shape)
+        g = self.geometry
+        yaw = g.origin[2]
+        dx, dy = c0 * g.resolution, r0 * g.resolution
+        origin = (g.origin[0] + math.cos(yaw) * dx - math.sin(yaw) * dy,
+                  g.origin[1] + math.sin(yaw) * dx + math.cos(yaw) * dy, yaw)  # fmt: skip
+        geo = GridGeometry(g.resolution, origin, (int(r1 - r0), int(c1 - c0)))
+        return OccupancyGrid(self.data[r0:r1, c0:c1], geo, self.occupied_thresh, self.free_thresh, dict(self.meta))
 
     def free_cells_world(self) -> np.ndarray:
         """Centres ``(M, 2)`` [m] of every free cell."""
