@@ -141,6 +141,22 @@ def test_log_odds_are_clamped_and_the_grid_is_percent():
     assert four.free.sum() == 40 and four.is_free(np.array([[1.9, 0.0]]))[0]
 
 
+def test_a_window_of_the_map_is_the_same_cells():
+    world = room()
+    p = np.array([[0.0, 3.0, 0.0], [2.0, 2.5, 1.0]])
+    cfg = LogMappingConfig(resolution=RES)
+    mapper = LogMapper(map_geometry(scans_along(world, p), p, cfg), cfg)
+    mapper.add(scans_along(world, p), p)
+    full = mapper.grid()
+    win = mapper.grid(window=(1.0, 2.0, 1.5))
+    assert win.shape == (60, 60)
+    cells = win.geometry.cell_to_world(np.argwhere(np.ones(win.shape, bool)))
+    rc = full.geometry.world_to_cell(cells)
+    assert np.array_equal(full.data[rc[:, 0], rc[:, 1]].reshape(win.shape), win.data)
+    edge = mapper.grid(window=(-100.0, -100.0, 1.0))  # clipped to the grid, never empty
+    assert edge.shape[0] >= 1 and edge.shape[1] >= 1
+
+
 def test_sensor_offset_is_applied():
     world = room()
     off = (0.3, 0.1, 0.2)

@@ -185,7 +185,9 @@ def scan_matched_poses(
                 progress(i + 1, n)
             continue
         if since_refresh >= cfg.refresh or matcher is None:
-            matcher = ScanMatcher(mapper.grid(), cfg.matcher)
+            # The map around the robot, as far as the matched beams reach (plus the search window).
+            half = cfg.max_range + cfg.matcher.search_xy + 1.0
+            matcher = ScanMatcher(mapper.grid(window=(pred[0], pred[1], half)), cfg.matcher)
             since_refresh = 0
         pts = _points(scans[i], cfg.max_beams, cfg.max_range)
         res = matcher.match(pred, pts)

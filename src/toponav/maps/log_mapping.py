@@ -213,14 +213,30 @@ class LogMapper:
         p[~self.seen] = np.nan
         return p
 
-    def grid(self) -> OccupancyGrid:
-        """The map so far: percent occupancy, -1 where unseen."""
-        p = self.probability()
-        data = np.full(self.geometry.shape, -1, dtype=np.int8)
-        seen = self.seen
-        data[seen] = np.rint(100.0 * p[seen]).astype(np.int8)
+    def grid(self, window: tuple[float, float, float] | None = None) -> OccupancyGrid:
+        """The map so far: percent occupancy, -1 where unseen.
+
+        ``window=(x, y, half)``: only the square of half-side ``half`` [m] around
+        ``(x, y)``, clipped to the grid (a matcher near the robot needs no more).
+        """
+        g = self.geometry
+        rows, cols = slice(None), slice(None)
+        geometry = g
+        if window is not None:
+            x, y, half = (float(v) for v in window)
+            c0, r0 = (int(np.floor((v - o - half) / g.resolution)) for v, o in ((x, g.origin[0]), (y, g.origin[1])))
+            n = int(np.ceil(2.0 * half / g.resolution))
+            r0, c0 = min(max(r0, 0), g.rows - 1), min(max(c0, 0), g.cols - 1)
+            r1, c1 = min(r0 + n, g.rows), min(c0 + n, g.cols)
+            rows, cols = slice(r0, r1), slice(c0, c1)
+            origin = (g.origin[0] + c0 * g.resolution, g.origin[1] + r0 * g.resolution, 0.0)
+            geometry = GridGeometry(g.resolution, origin, (r1 - r0, c1 - c0))
+        lo = self.logodds[rows, cols].astype(np.float64)
+        seen = self.seen[rows, cols]
+        data = np.full(lo.shape, -1, dtype=np.int8)
+        data[seen] = np.rint(100.0 / (1.0 + np.exp(-lo[seen]))).astype(np.int8)
         meta = {"scans": self.n_scans, "beams": self.n_beams, "hits": self.n_hits}
-        return OccupancyGrid(data, self.geometry, self.config.occupied_thresh, self.config.free_thresh, meta)
+        return OccupancyGrid(data, geometry, self.config.occupied_thresh, self.config.free_thresh, meta)
 
 
 def build_map(
