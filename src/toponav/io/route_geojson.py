@@ -304,10 +304,11 @@ def topomap_from_geojson(data: Any, source: str = "<geojson>") -> TopoMap:
         except (ConfigError, TypeError, ValueError) as err:
             raise _fail(source, where, str(err)) from None
     # The return direction toponav writes for an undirected edge comes after its forward one.
-    for e in sorted(edges, key=lambda e: bool((meta_of(e["props"], e["where"]).get("toponav") or {}).get("reverse"))):
-        where = e["where"]
-        meta = meta_of(e["props"], where)
-        mine = mine_of(meta, where)
+    for e in edges:
+        e["meta"] = meta_of(e["props"], e["where"])
+        e["mine"] = mine_of(e["meta"], e["where"])
+    for e in sorted(edges, key=lambda e: bool(e["mine"].get("reverse"))):
+        where, meta, mine = e["where"], e["meta"], e["mine"]
         u, v = node_id[e["u"]], node_id[e["v"]]
         if not directed and m.has_edge(u, v):
             continue  # the twin of an edge already added

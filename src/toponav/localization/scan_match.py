@@ -220,6 +220,17 @@ class ScanMatcher:
         return MatchResult(pose, f, f0, bool(ok), corr, len(pts), gain)
 
 
+def scan_points_base(scan: LaserScan, max_beams: int, max_range: float) -> np.ndarray:
+    """``(M, 2)`` end points [m] in ``base_link`` of up to ``max_beams`` returns (evenly subsampled)
+    nearer than ``max_range``; no-return beams are dropped."""
+    r = np.asarray(scan.ranges, dtype=np.float64)
+    keep = np.isfinite(r) & (r < min(scan.range_max * 0.999, max_range)) & (r >= scan.range_min)
+    idx = np.flatnonzero(keep)
+    if len(idx) > max_beams:
+        idx = idx[np.linspace(0, len(idx) - 1, max_beams).round().astype(np.int64)]
+    return scan.points_base(only_valid=False)[idx]
+
+
 class ScanEvidence:
     """The last ``size`` scans with their odometry, stacked in the latest ``base_link`` frame.
 
@@ -251,12 +262,7 @@ class ScanEvidence:
 
     def add(self, odom, scan: LaserScan) -> None:
         """Keep ``scan`` taken at odometry pose ``odom`` ``(3,)`` (``T_odom_base``)."""
-        r = np.asarray(scan.ranges, dtype=np.float64)
-        keep = np.isfinite(r) & (r < min(scan.range_max * 0.999, self.max_range)) & (r >= scan.range_min)
-        idx = np.flatnonzero(keep)
-        if len(idx) > self.max_beams:
-            idx = idx[np.linspace(0, len(idx) - 1, self.max_beams).round().astype(np.int64)]
-        pts = scan.points_base(only_valid=False)[idx]
+        pts = scan_points_base(scan, self.max_beams, self.max_range)
         self._items.append((np.asarray(odom, dtype=np.float64).copy(), pts))
 
     def last_odom(self) -> np.ndarray:

@@ -30,7 +30,7 @@ import numpy as np
 from toponav.core.errors import ConfigError
 from toponav.core.se2 import compose, relative
 from toponav.core.types import LaserScan
-from toponav.localization.scan_match import ScanMatcher, ScanMatcherConfig
+from toponav.localization.scan_match import ScanMatcher, ScanMatcherConfig, scan_points_base
 from toponav.maps.grid import OccupancyGrid
 from toponav.maps.log_mapping import LogMapper, LogMappingConfig, map_geometry
 
@@ -130,14 +130,6 @@ class ScanMatchedPoses:
         }
 
 
-def _points(scan: LaserScan, max_beams: int, max_range: float) -> np.ndarray:
-    r = np.asarray(scan.ranges, dtype=np.float64)
-    keep = np.flatnonzero(scan.valid() & (r <= max_range))
-    if keep.size > max_beams:
-        keep = keep[np.linspace(0, keep.size - 1, max_beams).round().astype(np.int64)]
-    return scan.points_base(only_valid=False)[keep]
-
-
 def scan_matched_poses(
     scans: Sequence[LaserScan],
     odom,
@@ -189,7 +181,7 @@ def scan_matched_poses(
             half = cfg.max_range + cfg.matcher.search_xy + 1.0
             matcher = ScanMatcher(mapper.grid(window=(pred[0], pred[1], half)), cfg.matcher)
             since_refresh = 0
-        pts = _points(scans[i], cfg.max_beams, cfg.max_range)
+        pts = scan_points_base(scans[i], cfg.max_beams, cfg.max_range)
         res = matcher.match(pred, pts)
         if res.accepted:
             poses[i] = res.pose

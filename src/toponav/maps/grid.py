@@ -101,6 +101,14 @@ class GridGeometry:
             gx, gy = c * gx - s * gy, s * gx + c * gy
         return np.stack([gx + self.origin[0], gy + self.origin[1]], axis=-1)
 
+    def subgrid(self, r0: int, c0: int, shape: tuple[int, int]) -> GridGeometry:
+        """The geometry of cells ``[r0:r0 + rows, c0:c0 + cols]`` of this grid, in the same map frame."""
+        yaw = self.origin[2]
+        dx, dy = c0 * self.resolution, r0 * self.resolution
+        origin = (self.origin[0] + math.cos(yaw) * dx - math.sin(yaw) * dy,
+                  self.origin[1] + math.sin(yaw) * dx + math.cos(yaw) * dy, yaw)  # fmt: skip
+        return GridGeometry(self.resolution, origin, (int(shape[0]), int(shape[1])))
+
     def contains(self, cells) -> np.ndarray:
         """Mask of cells ``(..., 2)`` that lie inside the grid."""
         rc = np.asarray(cells)
@@ -221,12 +229,7 @@ class OccupancyGrid:
             return self
         r0, c0 = np.maximum(known.min(axis=0) - int(margin), 0)
         r1, c1 = np.minimum(known.max(axis=0) + int(margin) + 1, self.shape)
-        g = self.geometry
-        yaw = g.origin[2]
-        dx, dy = c0 * g.resolution, r0 * g.resolution
-        origin = (g.origin[0] + math.cos(yaw) * dx - math.sin(yaw) * dy,
-                  g.origin[1] + math.sin(yaw) * dx + math.cos(yaw) * dy, yaw)  # fmt: skip
-        geo = GridGeometry(g.resolution, origin, (int(r1 - r0), int(c1 - c0)))
+        geo = self.geometry.subgrid(int(r0), int(c0), (int(r1 - r0), int(c1 - c0)))
         return OccupancyGrid(self.data[r0:r1, c0:c1], geo, self.occupied_thresh, self.free_thresh, dict(self.meta))
 
     def free_cells_world(self) -> np.ndarray:

@@ -229,8 +229,7 @@ class LogMapper:
             r0, c0 = min(max(r0, 0), g.rows - 1), min(max(c0, 0), g.cols - 1)
             r1, c1 = min(r0 + n, g.rows), min(c0 + n, g.cols)
             rows, cols = slice(r0, r1), slice(c0, c1)
-            origin = (g.origin[0] + c0 * g.resolution, g.origin[1] + r0 * g.resolution, 0.0)
-            geometry = GridGeometry(g.resolution, origin, (r1 - r0, c1 - c0))
+            geometry = g.subgrid(r0, c0, (r1 - r0, c1 - c0))
         lo = self.logodds[rows, cols].astype(np.float64)
         seen = self.seen[rows, cols]
         data = np.full(lo.shape, -1, dtype=np.int8)
