@@ -90,9 +90,9 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
     records: list[dict[str, Any]] = []
     nan3 = np.full(3, np.nan)
     from_place = scenario.start_hint.place or "start"
-    max_steps = int(np.ceil(scenario.time_per_task_s / scenario.dt))
 
     for ti, task in enumerate(scenario.tasks):
+        max_steps = int(np.ceil(scenario.time_limit(ti) / scenario.dt))
         goal = scenario.goal(task)
         goal_world = scenario.places[task].world
         if ti == 0:

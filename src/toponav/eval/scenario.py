@@ -164,6 +164,14 @@ class StartModel(_Model):
 
 class LimitsModel(_Model):
     time_per_task_s: float = Field(600.0, gt=0)
+    per_task_s: list[float] | None = None
+
+    @field_validator("per_task_s")
+    @classmethod
+    def _per_task_positive(cls, v):
+        if v is not None and any(not t > 0 for t in v):
+            raise ValueError("every task's time limit must be > 0 [s]")
+        return v
 
 
 class ScenarioModel(_Model):
@@ -236,10 +244,17 @@ class Scenario:
     same_frame: bool
     extras: dict[str, Any] = field(default_factory=dict)
     people: PeopleConfig | None = None
+    task_time_limits: tuple[float, ...] = ()
 
     def goal(self, task: str) -> Goal:
         """The navigator's view of a task: the place's prior-frame position."""
         return Goal(position=self.places[task].prior, name=task)
+
+    def time_limit(self, task_index: int) -> float:
+        """Simulated time limit [s] of task ``task_index``: its own (``limits.per_task_s``) or ``time_per_task_s``."""
+        if self.task_time_limits:
+            return self.task_time_limits[task_index]
+        return self.time_per_task_s
 
     def with_overrides(
         self,
@@ -378,6 +393,11 @@ def scenario_from_model(model: ScenarioModel, path: Path, *, check_places: bool 
         if check_places:
             _check_on_free(world, places[name].world, f"places.{name}.world", path)
 
+    per_task = model.limits.per_task_s
+    if per_task is not None and len(per_task) != len(model.tasks):
+        raise ScenarioError(
+            f"{path}: limits.per_task_s: expected one limit per task ({len(model.tasks)}), got {len(per_task)}"
+        )
     for i, task in enumerate(model.tasks):
         if task not in places:
             known = ", ".join(sorted(places)) or "none"
@@ -442,6 +462,7 @@ def scenario_from_model(model: ScenarioModel, path: Path, *, check_places: bool 
         dt=model.dt,
         same_frame=same_frame,
         people=model.world.people.config() if model.world.people and model.world.people.count > 0 else None,
+        task_time_limits=tuple(float(t) for t in per_task) if per_task is not None else (),
     )
 
 
