@@ -6,6 +6,8 @@
     toponav bench sketch [--worlds office-loop,willow-garage] [--trials 10] [--quick] [--out DIR] [--json OUT]
     toponav bench floorplan [--worlds hospital-section,...] [--trials 10] [--quick] [--workers N] [--out DIR]
                             [--json OUT] [--data ../shared/data]
+    toponav bench realmaps [--methods metric,topometric,sketch] [--maps willow-garage,...] [--trials 3] [--quick]
+                           [--workers K] [--out DIR] [--json OUT] [--data ../shared/data]
 
 Peers come from the ``bench`` extra (``pip install -e ".[bench]"``, see
 docs/performance.md); a missing one leaves its rows marked "peer not
@@ -315,3 +317,134 @@ def floorplan(
         atomic_write_text(json_out, text)
     pngs = write_figures(run, out)
     console.print(f"wrote {escape(str(out / 'floorplan_bench.json'))} and {len(pngs)} figures under {escape(str(out))}")
+
+
+def realmaps_table(doc: dict) -> Table:
+    """Map x method: tasks, success, success after a failed task, collisions, failures by reason."""
+    table = Table(title="toponav bench realmaps · every method on every real map", show_lines=False)
+    for col, just in (
+        ("map", "left"),
+        ("method", "left"),
+        ("tasks", "right"),
+        ("success", "right"),
+        ("after a failure", "right"),
+        ("collisions", "right"),
+        ("failures by reason", "left"),
+    ):
+        table.add_column(col, justify=just, overflow="fold")
+
+    def pct(v: float | None) -> str:
+        return "-" if v is None else f"{100 * v:.0f} %"
+
+    last = None
+    for r in doc["results"]:
+        if last is not None and last != r["map"]:
+            table.add_section()
+        last = r["map"]
+        after = pct(r["after_failure_success_rate"]) + (
+            f" of {r['tasks_after_failure']}" if r["tasks_after_failure"] else ""
+        )
+        table.add_row(
+            escape(r["map"]),
+            escape(r["method"] + (f" ({r['quality']})" if r["quality"] else "")),
+            str(r["tasks"]),
+            pct(r["success_rate"]),
+            after,
+            str(r["collisions"]),
+            escape(", ".join(f"{k} {v}" for k, v in r["failures_by_reason"].items()) or "-"),
+        )
+    return table
+
+
+def _names(text: str | None) -> tuple[str, ...] | None:
+    return tuple(dict.fromkeys(t.strip() for t in text.split(",") if t.strip())) if text is not None else None
+
+
+@bench_app.command()
+def realmaps(
+    methods: Annotated[
+        str, typer.Option("--methods", help="Comma-separated: metric, topometric, sketch.")
+    ] = "metric,topometric,sketch",
+    maps: Annotated[
+        str | None, typer.Option("--maps", help="Comma-separated map names (default: all with data; see --list).")
+    ] = None,
+    trials: Annotated[int | None, typer.Option("--trials", help="Tours (trials) per map [default: 3].")] = None,
+    goals: Annotated[int | None, typer.Option("--goals", help="Goals per tour, after the start [default: 6].")] = None,
+    qualities: Annotated[
+        str, typer.Option("--qualities", help="Sketch qualities for `sketch`: good, fair, poor.")
+    ] = "good,fair,poor",
+    quick: Annotated[
+        bool,
+        typer.Option("--quick", help="Smoke size: 4 small maps, 2 tours of 3 goals (unless --maps/--trials/--goals)."),
+    ] = False,
+    workers: Annotated[int | None, typer.Option("--workers", help="Worker processes (default: all cores).")] = None,
+    out: Annotated[Path, typer.Option("--out", help="Folder for maps, scenarios, figures, JSON and Markdown.")] = Path(
+        "toponav-bench-realmaps"
+    ),
+    json_out: Annotated[Path | None, typer.Option("--json", help="Also write the results JSON here.")] = None,
+    data: Annotated[Path | None, typer.Option("--data", help="The shared data folder; default ../shared/data.")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the tours, worlds and sketches.")] = 0,
+    figures: Annotated[bool, typer.Option("--figures/--no-figures", help="One trajectory PNG per failed task.")] = True,
+    people: Annotated[bool, typer.Option("--people/--no-people", help="People in the topometric worlds.")] = True,
+    list_maps: Annotated[bool, typer.Option("--list", help="List the maps and exit.")] = False,
+) -> None:
+    """Every method with its natural prior on every real map of the data folder: tours over the reachable area."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from toponav.core.fileio import atomic_write_text
+    from toponav.eval import realmaps as rm
+
+    cfg = rm.RealMapsConfig(
+        maps=_names(maps) if maps is not None else (rm.QUICK_MAPS if quick else None),
+        methods=_names(methods) or (),
+        qualities=_names(qualities) or (),
+        trials=trials if trials is not None else (rm.QUICK_TRIALS if quick else rm.RealMapsConfig.trials),
+        goals=goals if goals is not None else (rm.QUICK_GOALS if quick else rm.RealMapsConfig.goals),
+        workers=workers,
+        seed=seed,
+        data_dir=data,
+        figures=figures,
+        people=people,
+    )
+    chosen, notes = rm.resolve_maps(cfg)  # bad input fails here, before any work
+    if list_maps:
+        table = Table(title="toponav bench realmaps · maps")
+        for col in ("map", "kind", "robot radius", "description"):
+            table.add_column(col)
+        for m in chosen:
+            table.add_row(escape(m.name), m.kind, f"{m.robot_radius:g} m", escape(m.description))
+        console.print(table)
+        for n in notes:
+            console.print(f"note: {escape(n)}", highlight=False)
+        return
+    with Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console
+    ) as progress:
+        bar = progress.add_task("starting", total=None)
+        doc = rm.run_realmaps(
+            cfg,
+            out,
+            rm.Progress(
+                total=lambda n: progress.update(bar, total=n),
+                phase=lambda s: progress.update(bar, description=escape(s)),
+                done=lambda s: progress.update(bar, advance=1, description=escape(s)),
+            ),
+        )
+    wide = console if console.is_terminal else Console(width=160)
+    wide.print(realmaps_table(doc))
+    for m, v in doc["overall"]["by_method"].items():
+        after = v["after_failure_success_rate"]
+        console.print(
+            f"{escape(m)}: {100 * v['success_rate']:.1f} % of {v['tasks']} tasks; after a failed task "
+            + (f"{100 * after:.1f} % of {v['tasks_after_failure']}" if after is not None else "- (no failure)"),
+            highlight=False,
+        )
+    for n in doc["notes"]:
+        console.print(f"note: {escape(n)}", highlight=False)
+    if json_out is not None:
+        atomic_write_text(json_out, json.dumps(doc, indent=1) + "\n")
+    console.print(
+        f"wrote {escape(str(out / 'realmaps.json'))}, {escape(str(out / 'realmaps.md'))} and"
+        f" {len(doc['figures'])} failure figures; wall time {doc['wall_time_s']:.0f} s",
+        highlight=False,
+    )
