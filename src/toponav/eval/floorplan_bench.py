@@ -65,7 +65,7 @@ from toponav.topology.graph import TopoMap
 
 FORMAT = "toponav.bench.floorplan"
 METHODS = ("topometric", "metric")
-DEFAULT_WORLDS = ("hospital-section", "office-loop", "office-comb")
+DEFAULT_WORLDS = ("hospital-section", "office-loop", "office-comb", "office-open")
 ROBOT_RADIUS = 0.25
 
 

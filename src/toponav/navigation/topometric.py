@@ -36,11 +36,13 @@ import numpy as np
 
 from toponav.control.dwa import DWAConfig, DynamicWindow
 from toponav.core.errors import ConfigError, NoRoute
-from toponav.core.se2 import compose, distance, inverse, relative, transform_points
-from toponav.core.types import Command, NavStatus, Observation, RobotSpec
+from toponav.core.se2 import compose, distance, inverse, relative, transform_points, wrap_angle
+from toponav.core.types import Command, NavState, NavStatus, Observation, RobotSpec
 from toponav.localization.scan_match import ScanEvidence, ScanMatcher, ScanMatcherConfig
+from toponav.localization.wall_heading import WallHeadingConfig, plan_wall_direction, scan_heading_offset
 from toponav.navigation.base import Goal, Navigator, Prior, StartHint, StuckWatchdog, register_navigator
 from toponav.planning.exits import ExitConfig, ExitPoint, detect_exits, exit_costs
+from toponav.planning.local_map import LocalMapConfig, ObstacleMemory, carrot, plan_detour
 from toponav.planning.regional import GuideTracker, RegionalPath, regional_path
 from toponav.planning.route import plan_route
 from toponav.topology.build_floorplan import FloorPlanGraphConfig, build_floorplan_topomap
@@ -107,8 +109,42 @@ class TopometricConfig:
         backs straight up at ``backoff_speed`` [m/s] for ``backoff_s`` [s]
         (along the way it came, and only while the scan shows nothing
         behind it), at most ``max_backoffs`` times per goal.
-    exits, scan_match, dwa
-        Settings of the exit detector, the scan matcher and the dynamic
+    detour
+        Plan round what blocks the way on a memory of the scans
+        (:mod:`toponav.planning.local_map`: the local SLAM map of the
+        paper's Algorithm 2, here a log-odds grid in the odometry frame)
+        when the robot makes no progress along the route
+        (``recovery_after_s``) or has stood still for ``detour_after_s``
+        [s]: to the guide point ahead (within ``local_map.window``) of least
+        path cost plus route length left, replanned every
+        ``detour_period_s`` [s], followed through the point ``detour_carrot``
+        [m] along the path, until the robot has gained ``detour_gain`` [m]
+        along the route or ``detour_max_s`` [s] have passed. Without it the
+        exits led into 0.9 m cubicle openings with a desk behind them.
+    recover_after_failure, relocalize
+        When a task ended without the navigator reaching its goal (its own
+        ``stuck``, or a collision or time-out the runner ended it with), the
+        next task starts with a recovery: one wider scan match wherever the
+        robot is (``relocalize``: the matcher's settings for it, accepted
+        only on a strong gain), a back-off when the scan behind is clear,
+        the route replanned from the corrected estimate, and a detour
+        planned at once. Before, a robot left wedged or 1-7 m off failed
+        every later task of its route as well.
+    lost_inlier_fraction, lost_matches
+        The navigator counts itself lost when ``lost_matches`` matches in a
+        row inside node regions find less than ``lost_inlier_fraction`` of
+        the points on the plan's walls at the estimate; it then
+        re-localizes and replans as after a failure (without backing off).
+    wall_heading_correction
+        Between matches, correct the heading by the directions of the
+        straight runs in the scan against the plan's wall direction (modulo
+        90 deg; see :mod:`toponav.localization.wall_heading`), on every scan
+        added to the evidence. Off by itself where the plan keeps to no wall
+        direction. Not in the paper (it carries the pose on SLAM or
+        odometry between nodes): in open space odometry's heading error
+        grew to 0.2-0.45 rad and the estimate 5-7 m off.
+    exits, scan_match, wall_heading, dwa
+        Settings of the exit detector, the scan matcher, the heading correction and the dynamic
         window (whose preferred command passes through with 0.12 m of
         clearance, and 0.02 m safety margin, so that the robot goes through
         doors on its way to an exit).
@@ -138,8 +174,28 @@ class TopometricConfig:
     backoff_s: float = 1.5
     backoff_speed: float = 0.15
     max_backoffs: int = 3
+    detour: bool = True
+    detour_after_s: float = 3.0
+    detour_period_s: float = 1.0
+    detour_carrot: float = 1.5
+    detour_gain: float = 3.0
+    detour_max_s: float = 60.0
+    recover_after_failure: bool = True
+    lost_inlier_fraction: float = 0.15
+    lost_matches: int = 10
+    relocalize: ScanMatcherConfig = ScanMatcherConfig(
+        search_xy=1.5,
+        search_theta=0.35,
+        max_correction_xy=1.5,
+        max_correction_theta=0.35,
+        min_gain=8.0,
+        min_inlier_fraction=0.5,
+    )
+    wall_heading_correction: bool = True
     exits: ExitConfig = ExitConfig()
     scan_match: ScanMatcherConfig = ScanMatcherConfig()
+    wall_heading: WallHeadingConfig = WallHeadingConfig()
+    local_map: LocalMapConfig = LocalMapConfig()
     dwa: DWAConfig = DWAConfig(pass_through_clearance=0.12, safety_margin=0.02)
 
     def __post_init__(self) -> None:
@@ -147,7 +203,7 @@ class TopometricConfig:
             "node_radius", "guide_spacing", "guide_lookahead", "evidence_period_s", "match_period_s",
             "max_exit_cost", "max_exit_distance", "final_approach", "goal_tolerance", "stuck_timeout_s",
             "recovery_after_s", "recovery_gain", "visit_cell", "visit_full_s", "backoff_after_s", "backoff_s",
-            "backoff_speed",
+            "backoff_speed", "detour_after_s", "detour_period_s", "detour_carrot", "detour_gain", "detour_max_s",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and v > 0 and math.isfinite(v)):
@@ -158,11 +214,19 @@ class TopometricConfig:
             raise ConfigError(f"visit_weight must be >= 0, got {self.visit_weight!r}")
         if not (isinstance(self.max_backoffs, int) and self.max_backoffs >= 0):
             raise ConfigError(f"max_backoffs must be an integer >= 0, got {self.max_backoffs!r}")
+        if not 0.0 <= self.lost_inlier_fraction <= 1.0:
+            raise ConfigError(f"lost_inlier_fraction must be in [0, 1], got {self.lost_inlier_fraction!r}")
+        if not (isinstance(self.lost_matches, int) and self.lost_matches >= 1):
+            raise ConfigError(f"lost_matches must be an integer >= 1, got {self.lost_matches!r}")
         if not (isinstance(self.evidence_scans, int) and self.evidence_scans >= 1):
             raise ConfigError(f"evidence_scans must be an integer >= 1, got {self.evidence_scans!r}")
         if self.max_speed is not None and not self.max_speed > 0:
             raise ConfigError(f"max_speed must be positive, got {self.max_speed!r}")
-        for name, cls in (("exits", ExitConfig), ("scan_match", ScanMatcherConfig), ("dwa", DWAConfig)):
+        for name, cls in (
+            ("exits", ExitConfig), ("scan_match", ScanMatcherConfig), ("relocalize", ScanMatcherConfig),
+            ("wall_heading", WallHeadingConfig),
+            ("local_map", LocalMapConfig), ("dwa", DWAConfig),
+        ):  # fmt: skip
             v = getattr(self, name)
             if isinstance(v, dict):
                 try:
@@ -231,6 +295,18 @@ class TopometricNavigator(Navigator):
     def _reset_counters(self) -> None:
         self._matches = 0
         self._rejected = 0
+        self._heading_fixes = 0
+        self._detours = 0
+        self._detour_plans = 0
+        self._detour_fails = 0
+        self._detour_steps = 0
+        self._recoveries_after_failure = 0
+        self._relocalized = 0
+        self._recover_pending = False
+        self._recover_backoff = True
+        self._lost_count = 0
+        self._lost = 0
+        self._end_detour()
         self._exit_steps = 0
         self._guide_steps = 0
         self._last_evidence_t = -np.inf
@@ -243,6 +319,12 @@ class TopometricNavigator(Navigator):
         self._backoffs = 0
         self._reset_backoff()
 
+    def _end_detour(self) -> None:
+        self._detour_from: float | None = None
+        self._detour_t0 = 0.0
+        self._detour_plan_t = -np.inf
+        self._detour_path: np.ndarray | None = None
+
     def _reset_backoff(self) -> None:
         self._still_xy: np.ndarray | None = None
         self._still_t = 0.0
@@ -254,13 +336,23 @@ class TopometricNavigator(Navigator):
         if start.pose is None:
             raise ConfigError("method 'topometric' needs a known start pose (start at a node, as in the paper)")
         self.topomap = load_or_build_topomap(prior, self.robot, self.config)
+        self._wall_dir: float | None = None
+        self._wide_matcher: ScanMatcher | None = None
         if prior.grid is not None:
             self._matcher = ScanMatcher(prior.grid, self.config.scan_match)
+            if self.config.recover_after_failure:
+                self._wide_matcher = ScanMatcher(prior.grid, self.config.relocalize)
+            if self.config.wall_heading_correction:
+                phi, conc = plan_wall_direction(prior.grid)
+                if conc >= self.config.wall_heading.min_plan_concentration:
+                    self._wall_dir = phi
         self._node_ids = self.topomap.node_ids
         self._node_xy = np.array([self.topomap.node(n).xy for n in self._node_ids]).reshape(-1, 2)
         self._node_r = np.array([self.topomap.node(n).radius or self.config.node_radius for n in self._node_ids])
         self._node_match = np.array([self.topomap.node(n).kind in self.config.match_kinds for n in self._node_ids])
         self._start_pose = np.asarray(start.pose, dtype=np.float64).copy()
+        self._plan_bounds = self._map_bounds(prior)
+        self._memory: ObstacleMemory | None = None
         self._odom_seen = False
         self._est = self._start_pose.copy()
         self._evidence.clear()
@@ -271,14 +363,36 @@ class TopometricNavigator(Navigator):
 
     def set_goal(self, goal: Goal) -> None:
         assert self.topomap is not None, "reset() first"
+        # A task that ended short of its goal (failed, or ended by the runner) leaves the robot wedged
+        # or lost: recover first (see ``recover_after_failure``).
+        if (
+            self.config.recover_after_failure
+            and self._goal is not None
+            and self._odom_seen
+            and self._est is not None
+            and (
+                self._status.state is NavState.FAILED
+                # Ended by the runner (time-out, collision) away from the goal; near it, the runner's success.
+                or (self._status.state is NavState.RUNNING and distance(self._est, self._goal.position) > 2.0)
+            )
+        ):
+            self._recover_pending, self._recover_backoff = True, True
+            self._recoveries_after_failure += 1
         self._goal = goal
         self._status = NavStatus.running()
         self._watchdog.reset()
         self._best_progress = -np.inf
         self._recovery_until = None
+        self._end_detour()
         self._visits: dict[tuple[int, int], float] = {}
         self._last_t: float | None = None
         self._reset_backoff()
+        self._plan_route()
+
+    def _plan_route(self) -> None:
+        """The route, regional path and tracker from the current estimate to the goal."""
+        assert self.topomap is not None and self._goal is not None
+        goal = self._goal
         est = self._est if self._est is not None else self._start_pose
         start_id = self.topomap.nearest_node(est[:2])
         places = self.topomap.places
@@ -303,6 +417,8 @@ class TopometricNavigator(Navigator):
         if not self._odom_seen:
             self._T_map_odom = compose(self._start_pose, inverse(odom))
             self._odom_seen = True
+            if self.config.detour:
+                self._memory = self._make_memory()
         est = compose(self._T_map_odom, odom)
         if obs.scan is not None:
             est = self._localize(obs, odom, est)
@@ -323,6 +439,11 @@ class TopometricNavigator(Navigator):
             cell = visit_cell(est[:2], self.config.visit_cell)
             self._visits[cell] = self._visits.get(cell, 0.0) + max(obs.t - self._last_t, 0.0)
         self._last_t = obs.t
+        if self._recover_pending:
+            back = self._recover(obs, odom, est)
+            if back is not None:
+                return back
+            est = self._est
         back = self._backoff(obs, est)
         if back is not None:
             return back
@@ -338,6 +459,37 @@ class TopometricNavigator(Navigator):
         cmd = self._unstick(cmd, target)
         self._last_cmd = cmd
         return cmd
+
+    def _recover(self, obs: Observation, odom: np.ndarray, est: np.ndarray) -> Command | None:
+        """After a failed task: re-localize wide, back off, replan, and start with a detour."""
+        cfg = self.config
+        if self._recover_backoff and self._backoff_until is None and self._rear_clear(obs):
+            self._backoff_until = obs.t + cfg.backoff_s
+            self._backoffs += 1
+            self._last_cmd = Command(-cfg.backoff_speed, 0.0)
+            return self._last_cmd
+        if self._backoff_until is not None and obs.t < self._backoff_until and self._rear_clear(obs):
+            self._last_cmd = Command(-cfg.backoff_speed, 0.0)
+            return self._last_cmd
+        self._recover_pending = False
+        self._recover_backoff = True
+        self._backoff_until = None
+        self._last_cmd = Command()
+        if self._wide_matcher is not None and len(self._evidence) >= cfg.evidence_scans:
+            odom_last = self._evidence.last_odom()
+            res = self._wide_matcher.match(compose(self._T_map_odom, odom_last), self._evidence.cloud())
+            if res.accepted and res.inlier_fraction >= res.prior_inlier_fraction:
+                self._relocalized += 1
+                self._T_map_odom = compose(res.pose, inverse(odom_last))
+                self._est = compose(self._T_map_odom, odom)
+        self._plan_route()
+        if self._path is not None and self._tracker is not None:
+            # Start round whatever stopped the last task.
+            self._detour_from, self._detour_t0 = self._tracker.progress, obs.t
+            self._detour_plan_t = -np.inf
+            self._detours += 1
+        self._still_xy, self._still_t = self._est[:2].copy(), obs.t
+        return None
 
     def _backoff(self, obs: Observation, est: np.ndarray) -> Command | None:
         """Back up out of a wedge (see ``backoff_*`` in the config): the reverse command, or None."""
@@ -388,7 +540,8 @@ class TopometricNavigator(Navigator):
         # The strip itself, and the rearmost beams: a lidar of less than 360 deg does not see straight
         # back, but a wall behind shows at the edges of its field of view.
         rear = np.abs(np.arctan2(y, x)) > 2.1
-        behind = (x < 0.0) & (x > -reach) & ((np.abs(y) < r + 0.08) | (rear & (np.abs(y) < 1.2 * reach)))
+        # From just ahead of the centre: an obstacle touching the robot's side a little behind it is hit too.
+        behind = (x < 0.1) & (x > -reach) & ((np.abs(y) < r + 0.08) | (rear & (np.abs(y) < 1.2 * reach)))
         return not bool(behind.any())
 
     def _localize(self, obs: Observation, odom: np.ndarray, est: np.ndarray) -> np.ndarray:
@@ -398,6 +551,9 @@ class TopometricNavigator(Navigator):
         if obs.t - self._last_evidence_t >= cfg.evidence_period_s - 1e-9:
             self._evidence.add(odom, obs.scan)
             self._last_evidence_t = obs.t
+            if self._memory is not None:
+                self._memory.add_scan(odom, obs.scan)
+            est = self._correct_heading(obs.scan, odom, est)
         if self._matcher is None or len(self._evidence) < cfg.evidence_scans:
             return est
         if obs.t - self._last_match_t < cfg.match_period_s - 1e-9:
@@ -413,10 +569,30 @@ class TopometricNavigator(Navigator):
         res = self._matcher.match(est_last, self._evidence.cloud())
         if not res.accepted or res.inlier_fraction < res.prior_inlier_fraction:
             self._rejected += 1
+            # Lost: in a corridor node's region, match after match finds the plan's walls nowhere near.
+            self._lost_count = self._lost_count + 1 if res.prior_inlier_fraction < cfg.lost_inlier_fraction else 0
+            if self._lost_count >= cfg.lost_matches and not self._recover_pending:
+                self._lost_count = 0
+                self._lost += 1
+                self._recover_pending, self._recover_backoff = True, False
             return est
+        self._lost_count = 0
         self._matches += 1
         self._T_map_odom = compose(res.pose, inverse(odom_last))
         return compose(self._T_map_odom, odom)
+
+    def _correct_heading(self, scan, odom: np.ndarray, est: np.ndarray) -> np.ndarray:
+        """Turn the estimate about its position by a share of the wall-direction heading error."""
+        if self._wall_dir is None:
+            return est
+        wcfg = self.config.wall_heading
+        off = scan_heading_offset(scan, float(est[2]), self._wall_dir, wcfg)
+        if off is None:
+            return est
+        self._heading_fixes += 1
+        fixed = np.array([est[0], est[1], float(wrap_angle(est[2] - wcfg.gain * off))])
+        self._T_map_odom = compose(fixed, inverse(odom))
+        return fixed
 
     def _watch_progress(self, t: float) -> None:
         """Enter / leave the recovery mode (guide points only) on the progress along the route."""
@@ -440,6 +616,9 @@ class TopometricNavigator(Navigator):
         if d_goal <= cfg.final_approach or obs.scan is None:
             self._guide_steps += 1
             return np.asarray(self._goal.position, dtype=np.float64)[:2] if d_goal <= cfg.final_approach else guide[:2]
+        detour = self._detour_target(obs, est)
+        if detour is not None:
+            return detour
         exits = [e for e in detect_exits(obs.scan, cfg.exits) if e.distance >= cfg.min_exit_distance]
         obstacles = obs.scan.points_base()
         reachable = [e for e in exits if self._reachable(e.point, obstacles)]
@@ -461,6 +640,70 @@ class TopometricNavigator(Navigator):
                 return transform_points(est, p[None, :])[0]
         self._guide_steps += 1
         return guide[:2].copy()
+
+    def _map_bounds(self, prior: Prior) -> tuple[float, float, float, float]:
+        """The plan's extent in the map frame (the topometric map's nodes when there is no grid)."""
+        if prior.grid is not None:
+            return tuple(float(b) for b in prior.grid.geometry.bounds())  # type: ignore[return-value]
+        xy = self._node_xy
+        return float(xy[:, 0].min()), float(xy[:, 0].max()), float(xy[:, 1].min()), float(xy[:, 1].max())
+
+    def _make_memory(self) -> ObstacleMemory:
+        """An obstacle memory over the plan's extent (and 10 m around it) in the odometry frame."""
+        xmin, xmax, ymin, ymax = self._plan_bounds
+        corners = np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]])
+        c = transform_points(inverse(self._T_map_odom), corners)
+        m = 10.0
+        return ObstacleMemory(
+            (c[:, 0].min() - m, c[:, 0].max() + m, c[:, 1].min() - m, c[:, 1].max() + m), self.config.local_map
+        )
+
+    def _detour_target(self, obs: Observation, est: np.ndarray) -> np.ndarray | None:
+        """In a detour (see ``detour`` in the config), the map-frame point to head for; else None."""
+        cfg = self.config
+        if self._memory is None or self._tracker is None or self._path is None:
+            return None
+        p = self._tracker.progress
+        if self._detour_from is None:
+            still = self._still_xy is not None and obs.t - self._still_t > cfg.detour_after_s
+            if not (self._recovery_until is not None or still):
+                return None
+            self._detour_from, self._detour_t0 = p, obs.t
+            self._detour_plan_t = -np.inf
+            self._detours += 1
+        elif p >= self._detour_from + cfg.detour_gain or obs.t - self._detour_t0 > cfg.detour_max_s:
+            self._end_detour()
+            return None
+        T_odom_map = inverse(self._T_map_odom)
+        if obs.t - self._detour_plan_t >= cfg.detour_period_s - 1e-9:
+            self._detour_plan_t = obs.t
+            path = self._path
+            # Only guide points that gain on the route: else the cheapest is the one the robot stands at.
+            ahead = (path.s >= self._detour_from + cfg.detour_gain) & (path.s <= p + 2.0 * cfg.local_map.window)
+            ahead[-1] |= path.s[-1] < self._detour_from + cfg.detour_gain  # the goal itself, when nearer
+            idx = np.flatnonzero(ahead)
+            tg = transform_points(T_odom_map, path.guide[idx, :2])
+            rem = path.length - path.s[idx]
+            odom_xy = transform_points(T_odom_map, est[None, :2])[0]
+            res = plan_detour(self._memory, odom_xy, tg, rem)
+            self._detour_plans += 1
+            if res is None:
+                self._detour_fails += 1
+                self._detour_path = None
+            else:
+                self._detour_path = res.path
+        if self._detour_path is None:
+            return None
+        self._detour_steps += 1
+        odom_xy = transform_points(T_odom_map, est[None, :2])[0]
+        # Follow from the path point nearest the robot (it has moved since the plan).
+        k = int(np.argmin(np.hypot(*(self._detour_path - odom_xy).T)))
+        rest = self._detour_path[k:]
+        if len(rest) < 2 or float(np.hypot(*np.diff(rest, axis=0).T).sum()) < 0.4:
+            self._end_detour()  # there: the ordinary targets take over
+            return None
+        c = carrot(rest, cfg.detour_carrot)
+        return transform_points(self._T_map_odom, c[None, :])[0]
 
     def _reachable(self, p: np.ndarray, obstacles: np.ndarray) -> bool:
         """Whether the straight line from the robot to ``p`` (base frame) keeps clear of the scan points."""
@@ -531,6 +774,14 @@ class TopometricNavigator(Navigator):
         return {
             "matches": float(self._matches),
             "rejected_matches": float(self._rejected),
+            "heading_fixes": float(self._heading_fixes),
+            "detours": float(self._detours),
+            "detour_plans": float(self._detour_plans),
+            "detour_fails": float(self._detour_fails),
+            "detour_steps": float(self._detour_steps),
+            "recoveries_after_failure": float(self._recoveries_after_failure),
+            "relocalized": float(self._relocalized),
+            "lost": float(self._lost),
             "exit_steps": float(self._exit_steps),
             "guide_steps": float(self._guide_steps),
             "recoveries": float(self._recoveries),
