@@ -434,10 +434,11 @@ def realmaps(
     wide.print(realmaps_table(doc))
     for m, v in doc["overall"]["by_method"].items():
         after = v["after_failure_success_rate"]
+        cascade = "no task followed a failed one"
+        if after is not None:
+            cascade = f"{100 * after:.1f} % of the {v['tasks_after_failure']} tasks after a failed one"
         console.print(
-            f"{escape(m)}: {100 * v['success_rate']:.1f} % of {v['tasks']} tasks; after a failed task "
-            + (f"{100 * after:.1f} % of {v['tasks_after_failure']}" if after is not None else "- (no failure)"),
-            highlight=False,
+            f"{escape(m)}: {100 * v['success_rate']:.1f} % of {v['tasks']} tasks; {cascade}", highlight=False
         )
     for n in doc["notes"]:
         console.print(f"note: {escape(n)}", highlight=False)
