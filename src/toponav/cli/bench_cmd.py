@@ -437,9 +437,7 @@ def realmaps(
         cascade = "no task followed a failed one"
         if after is not None:
             cascade = f"{100 * after:.1f} % of the {v['tasks_after_failure']} tasks after a failed one"
-        console.print(
-            f"{escape(m)}: {100 * v['success_rate']:.1f} % of {v['tasks']} tasks; {cascade}", highlight=False
-        )
+        console.print(f"{escape(m)}: {100 * v['success_rate']:.1f} % of {v['tasks']} tasks; {cascade}", highlight=False)
     for n in doc["notes"]:
         console.print(f"note: {escape(n)}", highlight=False)
     if json_out is not None:
