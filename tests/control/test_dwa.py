@@ -210,3 +210,61 @@ def test_config_validation():
         DWAConfig(safety_margin=1.0, clearance_cap=0.5)
     with pytest.raises(ConfigError):
         DWAConfig(v_samples=1)
+
+
+def slot_walls(half_width, x0=0.3, x1=2.0, step=0.005):
+    """Two walls along x from x0 to x1 at y = +-half_width: a door the robot faces."""
+    xs = np.arange(x0, x1, step)
+    return np.concatenate([np.stack([xs, np.full_like(xs, half_width)], 1), np.stack([xs, -np.full_like(xs, half_width)], 1)])
+
+
+def test_squeeze_lets_the_robot_creep_into_a_door_barely_wider_than_it():
+    """A 0.56 m door for a 0.5 m robot: with the 5 cm safety margin no forward arc is admissible;
+    squeezing admits slow ones that keep 1 cm, and never faster than squeeze_speed."""
+    pts = slot_walls(0.28, x0=0.15)
+    plain = DynamicWindow(DWAConfig(), ROBOT)
+    v = 0.0
+    for _ in range(5):
+        cmd = plain.compute(v, 0.0, np.array([2.0, 0.0]), pts, Command(0.3, 0.0))
+        v = cmd.v
+    assert cmd.v < 0.03  # creeps at two or three centimetres a second at most
+    sq = DynamicWindow(DWAConfig(squeeze_margin=0.01, squeeze_speed=0.15), ROBOT)
+    v = 0.0
+    for _ in range(5):
+        cmd = sq.compute(v, 0.0, np.array([2.0, 0.0]), pts, Command(0.3, 0.0))
+        v = cmd.v
+    assert sq.last.mode == "squeeze"
+    assert 0.01 < cmd.v <= 0.15 + 1e-12
+    # The chosen arc keeps at least the squeeze margin over its required length.
+    centres = arc_points(cmd.v, cmd.w, float(sq.required_length(np.array([cmd.v]))[0]))
+    assert min_dist(centres, pts) >= ROBOT.radius + 0.01 - 1e-6
+
+
+def test_squeeze_margin_is_validated():
+    with pytest.raises(ConfigError, match="squeeze_margin"):
+        DWAConfig(squeeze_margin=0.2)
+    with pytest.raises(ConfigError, match="clear_time"):
+        DWAConfig(clear_time=-1.0)
+
+
+def test_clear_time_shortens_the_admissibility_length_but_not_below_braking():
+    d = DynamicWindow(DWAConfig(clear_time=0.5), ROBOT)
+    full = DynamicWindow(DWAConfig(), ROBOT)
+    v = np.array([0.0, 0.2, 0.6])
+    assert np.all(d.required_length(v) <= full.required_length(v))
+    braking = v * 0.1 + v * v / (2.0 * ROBOT.max_accel)
+    assert np.all(d.required_length(v) >= braking - 1e-12)
+    assert d.required_length(v)[2] == pytest.approx(0.6 * 0.5)
+
+
+def test_only_spins_admissible_and_target_ahead_turns_instead_of_standing_still():
+    """Wedged with a wall ahead inside the safety distance: the best-scored turn would be no turn;
+    the window turns toward the freer side instead."""
+    ys = np.arange(-1.0, 1.0, 0.01)
+    wall = np.stack([np.full_like(ys, 0.27), ys], 1)
+    xs = np.arange(-0.3, 0.27, 0.01)
+    side = np.stack([xs, np.full_like(xs, 0.3)], 1)  # a wall on the left
+    dwa = DynamicWindow(DWAConfig(), ROBOT)
+    cmd = dwa.compute(0.0, 0.0, np.array([2.0, 0.0]), np.concatenate([wall, side]), None)
+    assert cmd.v == 0.0
+    assert abs(cmd.w) >= 0.05

@@ -29,6 +29,7 @@ from toponav.core.types import Command, RobotSpec
 
 _STOP_TURN = 0.5  # [rad] a blocked robot turns at least this far off a target dead ahead
 _PI = np.pi
+_CRAWL = 0.05  # [m/s] below this the robot only creeps: squeezing is tried (see DWAConfig.squeeze_margin)
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,18 @@ class DWAConfig:
     pass_through_clearance
         A preferred command whose arc keeps at least this clearance [m] is
         returned as it is (clipped to the window), without scoring.
+    clear_time
+        Time [s] of travel an arc must be clear for to be admissible (and in
+        any case one period plus the braking distance); None takes
+        ``sim_time``. A shorter time lets the robot turn through a door or
+        round a corner at speed, where no single arc of ``sim_time`` fits;
+        arcs are still scored over ``sim_time``.
+    squeeze_margin, squeeze_speed
+        When no arc of at least 5 cm/s keeps ``safety_margin``, arcs no faster than
+        ``squeeze_speed`` [m/s] that keep ``squeeze_margin`` [m] become
+        admissible: the robot creeps through a door barely wider than itself
+        instead of turning on the spot in front of it for ever. None (the
+        default) never squeezes.
     """
 
     dt: float = 0.1
@@ -88,6 +101,9 @@ class DWAConfig:
     clearance_cap: float = 0.5
     free_cap: float = 2.0
     pass_through_clearance: float = 0.3
+    clear_time: float | None = None
+    squeeze_margin: float | None = None
+    squeeze_speed: float = 0.15
 
     def __post_init__(self) -> None:
         for name in ("dt", "sim_time", "sim_dt", "clearance_cap", "free_cap"):
@@ -115,6 +131,14 @@ class DWAConfig:
         ):
             if not getattr(self, name) >= 0:
                 raise ConfigError(f"dwa.{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.squeeze_margin is not None and not 0.0 <= self.squeeze_margin <= self.safety_margin:
+            raise ConfigError(
+                f"dwa.squeeze_margin must be in [0, safety_margin], got {self.squeeze_margin!r}"
+            )
+        if not self.squeeze_speed > 0:
+            raise ConfigError(f"dwa.squeeze_speed must be positive, got {self.squeeze_speed!r}")
+        if self.clear_time is not None and not (self.clear_time >= 0 and np.isfinite(self.clear_time)):
+            raise ConfigError(f"dwa.clear_time must be >= 0, got {self.clear_time!r}")
         if not self.pass_through_clearance >= 0:
             raise ConfigError(f"dwa.pass_through_clearance must be >= 0, got {self.pass_through_clearance!r}")
 
@@ -131,7 +155,8 @@ class DWAResult:
     scores: np.ndarray
     """``(N,)`` total score (-inf where not admissible or not scored)."""
     mode: str
-    """``"preferred"`` (passed through), ``"scored"`` or ``"stop"`` (no admissible arc)."""
+    """``"preferred"`` (passed through), ``"scored"``, ``"squeeze"`` (scored among the slow arcs
+    that keep only ``squeeze_margin``) or ``"stop"`` (no admissible arc)."""
 
 
 class DynamicWindow:
@@ -172,10 +197,11 @@ class DynamicWindow:
         return v_lo, v_hi, w_lo, w_hi
 
     def required_length(self, v: np.ndarray) -> np.ndarray:
-        """Distance [m] an arc at speed ``v`` must be clear for: the horizon, and at least one
-        period plus the braking distance."""
+        """Distance [m] an arc at speed ``v`` must be clear for: ``clear_time`` (default the
+        horizon) of travel, and at least one period plus the braking distance."""
         cfg = self.config
-        return np.maximum(v * cfg.sim_time, v * cfg.dt + v * v / (2.0 * self.robot.max_accel))
+        horizon = cfg.sim_time if cfg.clear_time is None else cfg.clear_time
+        return np.maximum(v * horizon, v * cfg.dt + v * v / (2.0 * self.robot.max_accel))
 
     def compute(
         self,
@@ -238,11 +264,19 @@ class DynamicWindow:
             cand_v, cand_w, lengths, px, py, d0, r_contact, r_body, cfg.clearance_cap
         )
         admissible = s_free >= lengths
+        squeezed = False
+        if cfg.squeeze_margin is not None and not np.any(admissible & (cand_v >= _CRAWL)):
+            r_sq = np.minimum(r_body + cfg.squeeze_margin, d0 - 1e-6)
+            s_sq, clear_sq = K.arc_checks(cand_v, cand_w, lengths, px, py, d0, r_sq, r_body, cfg.clearance_cap)
+            adm_sq = (s_sq >= lengths) & (cand_v <= cfg.squeeze_speed)
+            if np.any(adm_sq & (cand_v >= _CRAWL)):
+                s_free, clear, admissible, r_contact, squeezed = s_sq, clear_sq, adm_sq, r_sq, True
         scores = np.full(len(cand_v), -np.inf)
         cands = np.stack([cand_v, cand_w], axis=-1)
 
         if (
             preferred is not None
+            and not squeezed
             and admissible[0]
             and clear[0] >= min(cfg.pass_through_clearance, cfg.clearance_cap)
         ):
@@ -251,14 +285,7 @@ class DynamicWindow:
             return cmd
 
         if not admissible.any():
-            bearing = float(np.arctan2(target[1], target[0])) if np.any(target) else 0.0
-            if abs(bearing) < _STOP_TURN:
-                # Blocked with the target straight ahead: turning toward it would be no turn at all, and the
-                # robot would wait for ever. Turn toward the side with more room instead.
-                side = self._free_ahead(np.array([_STOP_TURN, -_STOP_TURN]), px, py, r_contact)
-                bearing = _STOP_TURN if side[0] >= side[1] else -_STOP_TURN
-            w = float(np.clip(np.clip(bearing, -rb.max_angular_speed, rb.max_angular_speed), w_lo, w_hi))
-            cmd = Command(0.0, w)
+            cmd = self._blocked_turn(target, px, py, r_contact, w_lo, w_hi)
             self.last = DWAResult(cmd, cands, admissible, scores, "stop")
             return cmd
 
@@ -272,8 +299,25 @@ class DynamicWindow:
         scores[idx] = total
         best = idx[int(np.argmax(total))]
         cmd = Command(float(cand_v[best]), float(cand_w[best]))
-        self.last = DWAResult(cmd, cands, admissible, scores, "scored")
+        if abs(cmd.v) <= 1e-9 and abs(cmd.w) < 0.05 and w_hi - w_lo > 0.1:
+            # Only turns on the spot are admissible and the best is no turn at all: the robot would
+            # stand in front of the obstacle for ever. Turn as when every arc is blocked.
+            cmd = self._blocked_turn(target, px, py, r_contact, w_lo, w_hi)
+            self.last = DWAResult(cmd, cands, admissible, scores, "stop")
+            return cmd
+        self.last = DWAResult(cmd, cands, admissible, scores, "squeeze" if squeezed else "scored")
         return cmd
+
+    def _blocked_turn(self, target, px, py, r_contact, w_lo: float, w_hi: float) -> Command:
+        """Turn on the spot toward the target; with the target straight ahead, toward the side
+        with more room (turning toward it would be no turn at all, and the robot would wait for ever)."""
+        rb = self.robot
+        bearing = float(np.arctan2(target[1], target[0])) if np.any(target) else 0.0
+        if abs(bearing) < _STOP_TURN:
+            side = self._free_ahead(np.array([_STOP_TURN, -_STOP_TURN]), px, py, r_contact)
+            bearing = _STOP_TURN if side[0] >= side[1] else -_STOP_TURN
+        w = float(np.clip(np.clip(bearing, -rb.max_angular_speed, rb.max_angular_speed), w_lo, w_hi))
+        return Command(0.0, w)
 
     @staticmethod
     def _free_ahead(theta, px, py, r_contact) -> np.ndarray:

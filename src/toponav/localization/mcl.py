@@ -47,6 +47,7 @@ from toponav.core.errors import ConfigError, UnknownName
 from toponav.core.se2 import compose, relative, wrap_angle
 from toponav.core.types import LaserScan
 from toponav.localization._mcl_kernels import cluster_stats
+from toponav.localization.confidence import ConfidenceConfig, ConfidenceMonitor, LocalizerState, scan_fit
 from toponav.localization.motion import sample_motion_model_odometry
 from toponav.localization.resampling import systematic_resample
 from toponav.localization.sensor_models import SENSOR_MODELS, LikelihoodFieldConfig
@@ -86,6 +87,9 @@ class MCLConfig:
         ``"likelihood_field"`` (AMCL's, the default) or
         ``"likelihood_field_product"`` (the tempered product of
         :class:`~toponav.localization.sensor_models.ProductFieldModel`).
+    confidence
+        Thresholds of the filter's own verdict, :attr:`MonteCarloLocalizer.state`
+        (see :class:`~toponav.localization.confidence.ConfidenceConfig`).
     temperature, floor
         The product model's temperature and floor (see
         :class:`~toponav.localization.sensor_models.ProductFieldConfig`);
@@ -110,8 +114,16 @@ class MCLConfig:
     sensor_model: str = "likelihood_field"
     temperature: float = 10.0
     floor: bool | None = None
+    confidence: ConfidenceConfig = ConfidenceConfig()
 
     def __post_init__(self) -> None:
+        if isinstance(self.confidence, dict):
+            try:
+                object.__setattr__(self, "confidence", ConfidenceConfig(**self.confidence))
+            except TypeError as err:
+                raise ConfigError(f"confidence: {err}") from None
+        elif not isinstance(self.confidence, ConfidenceConfig):
+            raise ConfigError(f"confidence must be a mapping of ConfidenceConfig settings, got {self.confidence!r}")
         if int(self.particles) != self.particles or self.particles < 1:
             raise ConfigError(f"particles must be an integer >= 1, got {self.particles!r}")
         object.__setattr__(self, "particles", int(self.particles))
@@ -241,17 +253,24 @@ class MonteCarloLocalizer:
         self.n_updates = 0
         self.n_resamples = 0
         self.n_injected = 0
+        self.monitor = ConfidenceMonitor(config.confidence)
 
     # -- initialisation ----------------------------------------------------------
-    def init_pose(self, mean, std) -> None:
-        """Gaussian initialisation around ``mean`` ``(3,)`` with per-axis ``std`` ``(3,)`` [m, m, rad]."""
+    def init_pose(self, mean, std, particles: int | None = None) -> None:
+        """Gaussian initialisation around ``mean`` ``(3,)`` with per-axis ``std`` ``(3,)`` [m, m, rad].
+
+        ``particles`` overrides the configured count for this start (a wide
+        re-seed after the filter got lost needs more than tracking).
+        """
         mean = np.asarray(mean, dtype=np.float64).reshape(-1)
         std = np.asarray(std, dtype=np.float64).reshape(-1)
         if mean.shape != (3,) or std.shape != (3,):
             raise ConfigError(f"init_pose needs mean (3,) and std (3,), got {mean.shape} and {std.shape}")
         if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(std)) and np.all(std >= 0.0)):
             raise ConfigError(f"init_pose needs a finite mean and non-negative std, got {mean}, {std}")
-        n = self.config.particles
+        n = self.config.particles if particles is None else int(particles)
+        if n < 1:
+            raise ConfigError(f"particles must be >= 1, got {particles!r}")
         p = mean + std * self.rng.standard_normal((n, 3))
         p[:, 2] = wrap_angle(p[:, 2])
         self._reset(p)
@@ -297,6 +316,7 @@ class MonteCarloLocalizer:
         self._ema_fast = 0.0
         self._fit_updates = 0
         self._set_posterior()
+        self.monitor.reset()
         # The initial pose describes the robot now: motion counts from here.
         self._odom_ref = None if self._odom_last is None else self._odom_last.copy()
 
@@ -380,9 +400,24 @@ class MonteCarloLocalizer:
             # Bias-corrected: until ~1/alpha fits have come in, a plain mean of them.
             self._w_slow = self._ema_slow / (1.0 - (1.0 - a_s) ** k) if a_s > 0.0 else fit
             self._w_fast = self._ema_fast / (1.0 - (1.0 - a_f) ** k)
+        self._judge(ends)
         if self.n_eff < self.config.resample_ess_ratio * self.n_particles:
             self._resample()
         return True
+
+    def _judge(self, endpoints_base: np.ndarray) -> None:
+        # The posterior's dominant cluster (cached for estimate() until the next update).
+        c = self._get_cluster()
+        major = float(np.linalg.eigvalsh(c.cov[:2, :2])[-1])
+        fit = scan_fit(self.field, c.mean, endpoints_base, self.config.confidence.fit_tolerance)
+        ratio = self._w_fast / self._w_slow if self.config.recovery and self._w_slow > 0.0 else None
+        self.monitor.update(fit, math.sqrt(max(major, 0.0)), c.weight, ratio)
+
+    @property
+    def state(self) -> LocalizerState:
+        """``tracking``, ``uncertain`` or ``lost``: the filter's verdict on its estimate at the last
+        measurement update (see :mod:`toponav.localization.confidence`); ``uncertain`` until one."""
+        return self.monitor.state
 
     @property
     def injection_probability(self) -> float:

@@ -14,9 +14,11 @@ import numpy as np
 
 from toponav.control.dwa import DWAConfig, DynamicWindow
 from toponav.control.follower import PurePursuit, PurePursuitConfig
+from toponav.control.recovery import ScanMemory, rear_clear
 from toponav.core.errors import ConfigError, NoRoute
 from toponav.core.se2 import distance, inverse, transform_points
 from toponav.core.types import Command, NavState, NavStatus, Observation, RobotSpec
+from toponav.localization.confidence import LocalizerState
 from toponav.localization.mcl import MCLConfig, MonteCarloLocalizer
 from toponav.navigation.base import (
     Goal,
@@ -72,6 +74,30 @@ class MetricConfig:
     converged_updates
         After a global start, the filter must report convergence on this many
         consecutive measurement updates before the robot heads for the goal.
+    dwa
+        The dynamic window (:class:`~toponav.control.dwa.DWAConfig`). Arcs need
+        to be clear for ``clear_time = 0.5`` s of travel, not the whole 1.5 s
+        horizon: with the whole horizon no arc fits a door the path turns
+        through, and the robot creeps at 1 cm/s until it is declared stuck.
+        ``squeeze_margin = 0.01``: where no forward arc keeps the 5 cm safety
+        margin (a 0.6 m door for a 0.5 m robot), slow arcs that keep 1 cm may pass.
+    lost_updates
+        Consecutive measurement updates in which the filter says ``lost`` (see
+        :mod:`toponav.localization.confidence`) before the robot stops and
+        re-localizes: the particles are spread around the last estimate
+        (``reseed_std``, ``reseed_particles``), and, when that has not found the
+        robot within ``reseed_timeout_s`` [s], over the whole map.
+    backoff_after_s, backoff_s, backoff_speed, max_backoffs
+        When the estimate has not moved ``0.15`` m for ``backoff_after_s`` [s]
+        (a gap the map shows wider than the robot finds it, furniture in the
+        way), the robot backs straight up at ``backoff_speed`` [m/s] for
+        ``backoff_s`` [s] where the recent scans show room behind it, marks
+        the place it could not pass (``block_radius`` [m], ``block_cost`` extra
+        per cell) and replans; at most ``max_backoffs`` times per goal. Marks
+        last for the whole run, so the next goals avoid the place too.
+    start_snap
+        A start (the estimate) in inflated space moves up to this far [m] to
+        a cell the robot fits in before planning.
     """
 
     particles: int = 2000
@@ -80,6 +106,8 @@ class MetricConfig:
     z_hit: float = 0.5
     z_rand: float = 0.5
     max_dist: float = 2.0
+    sensor_model: str = "likelihood_field"
+    temperature: float = 10.0
     alphas: tuple[float, float, float, float] = (0.05, 0.02, 0.05, 0.02)
     goal_tolerance: float = 0.15
     lookahead: float = 0.6
@@ -94,13 +122,46 @@ class MetricConfig:
     converged_updates: int = 5
     global_particles: int = 30000
     stuck_timeout_s: float = 20.0
+    dwa: DWAConfig = DWAConfig(clear_time=0.5, squeeze_margin=0.01)
+    lost_updates: int = 3
+    reseed_std: tuple[float, float, float] = (1.5, 1.5, 0.6)
+    reseed_particles: int = 10000
+    reseed_timeout_s: float = 25.0
+    backoff_after_s: float = 6.0
+    backoff_s: float = 2.0
+    backoff_speed: float = 0.15
+    max_backoffs: int = 4
+    block_radius: float = 0.5
+    block_cost: float = 25.0
+    start_snap: float = 1.0
 
     def __post_init__(self) -> None:
+        if isinstance(self.dwa, dict):
+            try:
+                object.__setattr__(self, "dwa", DWAConfig(**self.dwa))
+            except TypeError as err:
+                raise ConfigError(f"dwa: {err}") from None
+        elif not isinstance(self.dwa, DWAConfig):
+            raise ConfigError(f"dwa must be a mapping of DWAConfig settings, got {self.dwa!r}")
         for name in ("goal_tolerance", "lookahead", "replan_period_s", "replan_deviation"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)!r}")
         if self.max_speed is not None and not self.max_speed > 0:
             raise ConfigError(f"max_speed must be positive, got {self.max_speed!r}")
+        for name in ("reseed_timeout_s", "backoff_after_s", "backoff_s", "backoff_speed", "block_radius"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"{name} must be positive, got {getattr(self, name)!r}")
+        for name in ("block_cost", "start_snap"):
+            if not getattr(self, name) >= 0:
+                raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        for name in ("lost_updates", "reseed_particles", "max_backoffs"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= (0 if name == "max_backoffs" else 1)):
+                raise ConfigError(f"{name} must be a positive integer, got {v!r}")
+        std = tuple(float(v) for v in self.reseed_std)
+        if len(std) != 3 or not all(v > 0 and np.isfinite(v) for v in std):
+            raise ConfigError(f"reseed_std must be three positive numbers, got {self.reseed_std!r}")
+        object.__setattr__(self, "reseed_std", std)
 
     def mcl(self, global_start: bool = False) -> MCLConfig:
         slow, fast = self.global_recovery if global_start else (self.recovery_alpha_slow, self.recovery_alpha_fast)
@@ -111,6 +172,8 @@ class MetricConfig:
             z_hit=self.z_hit,
             z_rand=self.z_rand,
             max_dist=self.max_dist,
+            sensor_model=self.sensor_model,
+            temperature=self.temperature,
             alphas=tuple(self.alphas),
             recovery_alpha_slow=slow,
             recovery_alpha_fast=fast,
@@ -119,7 +182,14 @@ class MetricConfig:
 
 @register_navigator("metric")
 class MetricNavigator(Navigator):
-    """MCL + A* + pure pursuit + dynamic window on a prior taken as exact."""
+    """MCL + A* + pure pursuit + dynamic window on a prior taken as exact.
+
+    Three recoveries keep one bad moment from ending a tour: the filter says
+    when it is lost and the robot stops to re-localize; a robot that cannot
+    get through where the map says it can backs up, marks the place and
+    replans; and ``no_route`` is reported only when the map itself holds no
+    route to the goal from where the robot was last known to be.
+    """
 
     Config = MetricConfig
     priors = ("grid", "floorplan", "sketch")
@@ -127,6 +197,7 @@ class MetricNavigator(Navigator):
     def __init__(self, robot: RobotSpec, config: MetricConfig, rng: np.random.Generator) -> None:
         super().__init__(robot, config, rng)
         self._watchdog = StuckWatchdog(config.stuck_timeout_s)
+        self._progress = StuckWatchdog(config.backoff_after_s, min_motion=0.15)
         speed = min(config.max_speed or robot.max_speed, robot.max_speed)
         self._follower = PurePursuit(
             PurePursuitConfig(
@@ -136,7 +207,8 @@ class MetricNavigator(Navigator):
                 max_angular_speed=robot.max_angular_speed,
             )
         )
-        self._dwa = DynamicWindow(DWAConfig(), robot)
+        self._dwa = DynamicWindow(config.dwa, robot)
+        self._memory = ScanMemory()
         self._mcl: MonteCarloLocalizer | None = None
         self._planner: GridPlanner | None = None
         self._goal: Goal | None = None
@@ -147,6 +219,18 @@ class MetricNavigator(Navigator):
         self._replans = 0
         self._est = None
         self._localized = False
+        self._converged_run = 0
+        self._lost_run = 0
+        self._reseed_t: float | None = None
+        self._global_reseed = False
+        self._trusted: np.ndarray | None = None
+        self._backoff_until: float | None = None
+        self._block_at: np.ndarray | None = None
+        self._goal_backoffs = 0
+        self._relocalizations = 0
+        self._backoffs = 0
+        self._lost_time = 0.0
+        self._t_prev: float | None = None
 
     # -- lifecycle -----------------------------------------------------------------
     def reset(self, prior: Prior, start: StartHint, goal: Goal) -> None:
@@ -166,6 +250,13 @@ class MetricNavigator(Navigator):
         self._est = None
         self._localized = start.pose is not None
         self._converged_run = 0
+        self._lost_run = 0
+        self._reseed_t = None
+        self._global_reseed = start.pose is None
+        self._trusted = None if start.pose is None else np.asarray(start.pose, dtype=np.float64)[:2].copy()
+        self._memory.reset()
+        self._relocalizations = 0
+        self._backoffs = 0
         self.set_goal(goal)
 
     def set_goal(self, goal: Goal) -> None:
@@ -175,40 +266,37 @@ class MetricNavigator(Navigator):
         self._plan_failures = 0
         self._replans = 0
         self._watchdog.reset()
+        self._progress.reset()
         self._follower.reset()
-        self._status = NavStatus.running()
+        self._backoff_until = None
+        self._goal_backoffs = 0
+        self._lost_time = 0.0
+        self._status = NavStatus.running() if self._localized else NavStatus.lost("re-localizing")
 
     # -- control cycle ---------------------------------------------------------------
     def step(self, obs: Observation) -> Command:
         assert self._mcl is not None and self._goal is not None, "reset() first"
         if self._status.done:
             return self._stop()
+        dt = 0.0 if self._t_prev is None else max(0.0, obs.t - self._t_prev)
+        self._t_prev = obs.t
         updated = self._mcl.update(obs.odom, obs.scan)
         est = self._mcl.estimate()
         self._est = est
         obstacles = obs.scan.points_base() if obs.scan is not None else np.zeros((0, 2))
+        if obs.scan is not None:
+            self._memory.add(obs.t, obs.odom, obstacles)
 
-        if not self._localized and updated:
-            self._converged_run = self._converged_run + 1 if self._mcl.converged() else 0
-            self._localized = self._converged_run >= self.config.converged_updates
-            if self._localized:
-                self._mcl.resize(self.config.particles)
+        if updated:
+            self._judge_localization(obs.t, est)
         if not self._localized:
-            # Never localized (global start): wander, avoiding obstacles, until the filter converges.
-            self._status = NavStatus.lost("particle filter not converged")
-            target = np.array([2.0, 0.0])
-            cmd = self._dwa.compute(
-                self._last_cmd.v,
-                self._last_cmd.w,
-                target,
-                obstacles,
-                Command(0.5 * self._follower.config.max_speed, 0.3),
-            )
-            self._last_cmd = cmd
-            return cmd
+            self._lost_time += dt
+            return self._explore(obs, obstacles)
         if self._status.state is NavState.LOST:
             self._status = NavStatus.running()
             self._path = None
+            self._watchdog.reset()
+            self._progress.reset()
 
         d_goal = float(distance(est, self._goal.position))
         if d_goal <= self.config.goal_tolerance:
@@ -217,21 +305,14 @@ class MetricNavigator(Navigator):
         if self._watchdog.stuck(obs.t, est):
             self._status = NavStatus.failed(self._watchdog.reason())
             return self._stop()
+        back = self._backoff(obs, est)
+        if back is not None:
+            return back
 
         if self._needs_plan(obs.t, est):
-            try:
-                self._path = self._planner.plan(est[:2], self._goal.position)
-                self._plan_failures = 0
-                self._replans += 1
-                self._follower.reset()
-            except NoRoute as err:
-                self._plan_failures += 1
-                if self._plan_failures >= self.config.max_planning_failures:
-                    self._status = NavStatus.failed(f"no_route: {err}")
-                    return self._stop()
-                if self._path is None:
-                    return self._stop()
-            self._last_plan_t = obs.t
+            cmd = self._replan(obs.t, est)
+            if cmd is not None:
+                return cmd
 
         preferred, reached, carrot = self._follower.compute(est, self._path)
         if reached:
@@ -242,9 +323,140 @@ class MetricNavigator(Navigator):
         self._last_cmd = cmd
         return cmd
 
+    # -- localization ----------------------------------------------------------------
+    def _judge_localization(self, t: float, est: np.ndarray) -> None:
+        """Follow the filter's verdict: start re-localizing when it says lost, stop once found."""
+        mcl, cfg = self._mcl, self.config
+        state = mcl.state
+        if self._localized:
+            self._lost_run = self._lost_run + 1 if state is LocalizerState.LOST else 0
+            if state is LocalizerState.TRACKING:
+                self._trusted = est[:2].copy()
+            if self._lost_run >= cfg.lost_updates:
+                self._start_reseed(t, est, global_=False)
+            return
+        found = mcl.converged() and state is LocalizerState.TRACKING
+        self._converged_run = self._converged_run + 1 if found else 0
+        if self._converged_run >= cfg.converged_updates:
+            self._localized = True
+            self._lost_run = 0
+            self._trusted = est[:2].copy()
+            if mcl.n_particles != cfg.particles:
+                mcl.resize(cfg.particles)
+        elif self._reseed_t is not None and not self._global_reseed and t - self._reseed_t > cfg.reseed_timeout_s:
+            self._start_reseed(t, est, global_=True)
+
+    def _start_reseed(self, t: float, est: np.ndarray, *, global_: bool) -> None:
+        cfg = self.config
+        if global_:
+            self._mcl.init_global(max(cfg.global_particles, cfg.particles))
+        else:
+            self._mcl.init_pose(est, np.asarray(cfg.reseed_std), max(cfg.reseed_particles, cfg.particles))
+        self._relocalizations += 1
+        self._localized = False
+        self._global_reseed = global_
+        self._reseed_t = t
+        self._converged_run = 0
+        self._lost_run = 0
+        self._path = None
+        self._backoff_until = None
+        self._status = NavStatus.lost("localization lost: re-localizing")
+
+    def _explore(self, obs: Observation, obstacles: np.ndarray) -> Command:
+        """Not localized: wander slowly where the scan shows room, so that new views come in."""
+        if self._status.state is not NavState.LOST:
+            self._status = NavStatus.lost("particle filter not converged")
+        cmd = self._dwa.compute(
+            self._last_cmd.v,
+            self._last_cmd.w,
+            np.array([2.0, 0.0]),
+            obstacles,
+            Command(0.5 * self._follower.config.max_speed, 0.3),
+        )
+        self._last_cmd = cmd
+        return cmd
+
+    # -- planning ---------------------------------------------------------------------
+    def _replan(self, t: float, est: np.ndarray) -> Command | None:
+        """Plan from the estimate; a command when the robot must not follow the old path."""
+        cfg = self.config
+        self._last_plan_t = t
+        try:
+            self._path = self._planner.plan(est[:2], self._goal.position, start_snap=cfg.start_snap)
+            self._plan_failures = 0
+            self._replans += 1
+            self._follower.reset()
+            return None
+        except NoRoute as err:
+            self._plan_failures += 1
+            if not self._route_exists():
+                self._status = NavStatus.failed(f"no_route: {err}")
+                return self._stop()
+            # The map has a way from where the robot was last known to be: the estimate is what is
+            # wrong (it sits in a wall or a pocket the goal is not connected to). Find the robot again.
+            if self._plan_failures >= 3:
+                self._start_reseed(t, est, global_=self._relocalizations > 0 and self._plan_failures > 6)
+                return self._stop()
+            return self._stop() if self._path is None else None
+
+    def _route_exists(self) -> bool:
+        """Whether the prior map connects the last trusted position to the goal."""
+        if self._trusted is None:
+            return True
+        return self._planner.connected(self._trusted, self._goal.position)
+
     def _needs_plan(self, t: float, est: np.ndarray) -> bool:
         cfg = self.config
         return replan_due(self._path, est, t - self._last_plan_t, cfg.replan_period_s, cfg.replan_deviation)
+
+    # -- getting unstuck ------------------------------------------------------------
+    def _backoff(self, obs: Observation, est: np.ndarray) -> Command | None:
+        """Back up out of a place the robot cannot pass, mark it and replan; else None."""
+        cfg = self.config
+        if self._backoff_until is not None:
+            if obs.t < self._backoff_until and self._rear_clear(obs):
+                self._last_cmd = Command(-cfg.backoff_speed, 0.0)
+                return self._last_cmd
+            self._backoff_until = None
+            if self._block_at is not None:
+                self._planner.add_penalty(self._block_at, cfg.block_radius, cfg.block_cost)
+                self._block_at = None
+            self._path = None  # replan now, around the mark
+            self._progress.reset()
+            self._last_cmd = Command()
+            return None
+        if not self._progress.stuck(obs.t, est):
+            return None
+        self._progress.reset()
+        if self._goal_backoffs >= cfg.max_backoffs or self._path is None:
+            return None
+        self._block_at = self._blocked_point(est)
+        self._goal_backoffs += 1
+        self._backoffs += 1
+        if self._rear_clear(obs):
+            self._backoff_until = obs.t + cfg.backoff_s
+            self._last_cmd = Command(-cfg.backoff_speed, 0.0)
+            return self._last_cmd
+        # No room behind: mark and replan from here.
+        self._backoff_until = obs.t
+        return None
+
+    def _blocked_point(self, est: np.ndarray) -> np.ndarray:
+        """The point of the path about half a metre past the robot: where it could not get through."""
+        path = self._path
+        i = int(np.argmin(np.hypot(*(path - est[:2]).T)))
+        seg = np.hypot(*np.diff(path[i:], axis=0).T)
+        along = np.concatenate([[0.0], np.cumsum(seg)])
+        j = i + int(np.searchsorted(along, 0.5))
+        return path[min(j, len(path) - 1)].copy()
+
+    def _rear_clear(self, obs: Observation) -> bool:
+        if obs.scan is None:
+            return False
+        return rear_clear(
+            self._memory.points_base(obs.odom), self.robot.radius, self.config.backoff_speed * self.config.backoff_s,
+            margin=0.02,
+        )
 
     def _stop(self) -> Command:
         self._last_cmd = Command()
@@ -253,6 +465,10 @@ class MetricNavigator(Navigator):
     # -- introspection -----------------------------------------------------------------
     def estimate(self) -> np.ndarray | None:
         return None if self._est is None else self._est.copy()
+
+    def localizer_state(self) -> str | None:
+        """``tracking``, ``uncertain`` or ``lost``: the filter's verdict (None before reset)."""
+        return None if self._mcl is None else self._mcl.state.value
 
     def telemetry(self) -> dict:
         out: dict = {}
@@ -263,4 +479,15 @@ class MetricNavigator(Navigator):
         return out
 
     def figures(self) -> dict[str, float]:
-        return {"replans": float(self._replans)}
+        return {
+            "replans": float(self._replans),
+            "relocalizations": float(self._relocalizations),
+            "backoffs": float(self._backoffs),
+            "lost_time_s": float(self._lost_time),
+        }
+
+    def trace(self) -> dict[str, float]:
+        if self._mcl is None:
+            return {}
+        m = self._mcl.monitor
+        return {"scan_fit": m.fit, "localized": float(self._localized)}

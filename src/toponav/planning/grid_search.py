@@ -254,16 +254,61 @@ class GridPlanner:
             cost_scaling=self.config.cost_scaling, weight=self.config.weight,
         )  # fmt: skip
         self.costmap.setflags(write=False)
+        self._base_costmap = self.costmap
         self._hmin = _check_cost(self.costmap)[1]
         self._ws = _Workspace(self.costmap.size)
+        self._components: np.ndarray | None = None
+
+    def add_penalty(self, xy, radius: float, extra: float) -> None:
+        """Make the passable cells within ``radius`` [m] of map point ``xy`` cost ``extra`` more.
+
+        A navigator marks a place it could not get through (a gap the map shows
+        wider than it is, furniture on the way) so that its next plans take
+        another way if one exists; the cells stay passable, so a route that
+        has no other way still goes there. :meth:`clear_penalties` undoes it.
+        """
+        if not (radius > 0 and np.isfinite(radius) and extra >= 0 and np.isfinite(extra)):
+            raise ConfigError(f"a penalty needs radius > 0 and extra >= 0, got {radius!r}, {extra!r}")
+        geo = self.grid.geometry
+        p = np.asarray(xy, dtype=np.float64).reshape(-1)[:2]
+        rc = geo.world_to_cell(p)
+        k = int(np.ceil(radius / geo.resolution)) + 1
+        r0, r1 = max(int(rc[0]) - k, 0), min(int(rc[0]) + k + 1, geo.rows)
+        c0, c1 = max(int(rc[1]) - k, 0), min(int(rc[1]) + k + 1, geo.cols)
+        if r0 >= r1 or c0 >= c1:
+            return
+        rr, cc = np.mgrid[r0:r1, c0:c1]
+        centres = geo.cell_to_world(np.stack([rr.ravel(), cc.ravel()], axis=-1)).reshape(rr.shape + (2,))
+        inside = np.hypot(*(centres - p).transpose(2, 0, 1)) <= radius
+        cost = self.costmap.copy()
+        window = cost[r0:r1, c0:c1]
+        window[inside & np.isfinite(window)] += extra
+        cost.setflags(write=False)
+        self.costmap = cost
+
+    def clear_penalties(self) -> None:
+        """Drop every penalty of :meth:`add_penalty`."""
+        self.costmap = self._base_costmap
+
+    def connected(self, a_xy, b_xy) -> bool:
+        """Whether two map points snap to cells of the same connected region of non-lethal cells."""
+        if self._components is None:
+            # 8-connected, as the search moves.
+            self._components = ndimage.label(~self.lethal, structure=np.ones((3, 3), dtype=bool))[0]
+        try:
+            a, b = self.snap(a_xy), self.snap(b_xy)
+        except NoRoute:
+            return False
+        return bool(self._components[a] == self._components[b])
 
     @property
     def lethal(self) -> np.ndarray:
         """Mask ``(rows, cols)`` of cells the robot's centre may not enter."""
         return np.isinf(self.costmap)
 
-    def snap(self, xy, what: str = "point") -> tuple[int, int]:
-        """The cell for map point ``xy``: its own, or the nearest non-lethal cell within ``snap_radius``.
+    def snap(self, xy, what: str = "point", radius: float | None = None) -> tuple[int, int]:
+        """The cell for map point ``xy``: its own, or the nearest non-lethal cell within ``radius``
+        [m] (default ``snap_radius``).
 
         Raises
         ------
@@ -276,7 +321,8 @@ class GridPlanner:
         r, c = int(rc[0]), int(rc[1])
         if geo.contains(rc) and np.isfinite(self.costmap[r, c]):
             return r, c
-        k = int(np.ceil(self.config.snap_radius / geo.resolution)) + 1
+        snap_radius = self.config.snap_radius if radius is None else float(radius)
+        k = int(np.ceil(snap_radius / geo.resolution)) + 1
         r0, r1 = max(r - k, 0), min(r + k + 1, geo.rows)
         c0, c1 = max(c - k, 0), min(c + k + 1, geo.cols)
         if r0 < r1 and c0 < c1:
@@ -287,17 +333,18 @@ class GridPlanner:
             if len(cand):
                 d = np.hypot(*(geo.cell_to_world(cand) - p).T)
                 i = int(np.argmin(d))
-                if d[i] <= self.config.snap_radius:
+                if d[i] <= snap_radius:
                     return int(cand[i, 0]), int(cand[i, 1])
         where = "outside the map" if not geo.contains(rc) else "in an obstacle or too close to one"
         raise NoRoute(
             f"{what} ({p[0]:.2f}, {p[1]:.2f}) is {where}, and no cell the robot (radius "
-            f"{self.robot_radius:.2f} m) fits in lies within {self.config.snap_radius:.2f} m of it"
+            f"{self.robot_radius:.2f} m) fits in lies within {snap_radius:.2f} m of it"
         )
 
-    def plan_cells(self, start_xy, goal_xy) -> np.ndarray:
-        """Cells ``(K, 2)`` ``(row, col)`` of the cheapest path between two map points."""
-        s = self.snap(start_xy, "start")
+    def plan_cells(self, start_xy, goal_xy, start_snap: float | None = None) -> np.ndarray:
+        """Cells ``(K, 2)`` ``(row, col)`` of the cheapest path between two map points; the start
+        snaps within ``start_snap`` [m] (default ``snap_radius``)."""
+        s = self.snap(start_xy, "start", start_snap)
         g = self.snap(goal_xy, "goal")
         try:
             return _search(self.costmap, self._hmin, s, g, self.config.corner_cutting, self._ws)
@@ -309,13 +356,17 @@ class GridPlanner:
                 f" enough for the robot (radius {self.robot_radius:.2f} m) connects them"
             ) from None
 
-    def plan(self, start_xy, goal_xy) -> np.ndarray:
+    def plan(self, start_xy, goal_xy, start_snap: float | None = None) -> np.ndarray:
         """Cheapest path between two map-frame points.
 
         Parameters
         ----------
         start_xy, goal_xy
             ``(2,)`` points [m] in the map frame.
+        start_snap
+            How far [m] the start may move to a cell the robot fits in (default
+            ``snap_radius``): a robot whose estimate sits in inflated space
+            beside a wall is still somewhere it fits.
 
         Returns
         -------
@@ -332,7 +383,7 @@ class GridPlanner:
         """
         sp = np.asarray(start_xy, dtype=np.float64).reshape(-1)[:2]
         gp = np.asarray(goal_xy, dtype=np.float64).reshape(-1)[:2]
-        cells = self.plan_cells(sp, gp)
+        cells = self.plan_cells(sp, gp, start_snap)
         pts = self.grid.geometry.cell_to_world(cells)
         geo = self.grid.geometry
         # Where start or goal was snapped, the snapped cell's centre stays on the path.
