@@ -215,7 +215,8 @@ def test_config_validation():
 def slot_walls(half_width, x0=0.3, x1=2.0, step=0.005):
     """Two walls along x from x0 to x1 at y = +-half_width: a door the robot faces."""
     xs = np.arange(x0, x1, step)
-    return np.concatenate([np.stack([xs, np.full_like(xs, half_width)], 1), np.stack([xs, -np.full_like(xs, half_width)], 1)])
+    left = np.stack([xs, np.full_like(xs, half_width)], 1)
+    return np.concatenate([left, left * [1.0, -1.0]])
 
 
 def test_squeeze_lets_the_robot_creep_into_a_door_barely_wider_than_it():

@@ -65,14 +65,14 @@ def test_mcl_says_tracking_then_lost_when_kidnapped():
     pose = np.array([2.0, 2.0, 0.0])
     mcl.init_pose(pose, [0.1, 0.1, 0.05])
     odom = np.zeros(3)
-    for k in range(8):
+    for _ in range(8):
         odom = odom + [0.3, 0.0, 0.0]
         pose = pose + [0.3, 0.0, 0.0]
         mcl.update(odom, scan_at(g, pose))
     assert mcl.state is LocalizerState.TRACKING
     pose = np.array([7.5, 4.5, 2.0])  # kidnapped
     states = []
-    for k in range(6):
+    for _ in range(6):
         odom = odom + [0.3, 0.0, 0.0]
         pose = pose + [0.3 * np.cos(2.0), 0.3 * np.sin(2.0), 0.0]
         mcl.update(odom, scan_at(g, pose))

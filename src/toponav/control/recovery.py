@@ -43,6 +43,17 @@ class ScanMemory:
         return transform_points(inverse(np.asarray(odom, dtype=np.float64)), pts).reshape(-1, 2)
 
 
+def blind_points(memory_base, fov: float, reach: float) -> np.ndarray:
+    """The remembered points ``(K, 2)`` [m] in ``base_link`` that the lidar cannot see now: outside
+    its field of view ``fov`` [rad] (centred ahead) and within ``reach`` [m]. A local planner adds
+    them to the scan, so that a turn does not sweep the robot into a wall end it turned away from."""
+    p = np.asarray(memory_base, dtype=np.float64).reshape(-1, 2)
+    if p.shape[0] == 0 or fov >= 2.0 * np.pi:
+        return p[:0]
+    keep = (np.abs(np.arctan2(p[:, 1], p[:, 0])) > 0.5 * fov - 0.05) & (np.hypot(p[:, 0], p[:, 1]) < reach)
+    return p[keep]
+
+
 def rear_clear(points_base, radius: float, length: float, margin: float = 0.08) -> bool:
     """Whether no point ``(M, 2)`` [m] in ``base_link`` lies in the strip a disc of ``radius`` [m]
     sweeps backing straight up ``length`` [m], widened by ``margin`` [m]; points behind at the

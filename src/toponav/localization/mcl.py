@@ -187,6 +187,10 @@ class _Cluster:
     weight: float  # share of the total weight
 
 
+#: Weight factor of a particle on an occupied cell (not 0: a map a few cells off must not empty the filter).
+_IN_OBSTACLE_WEIGHT = 1e-3
+
+
 def _readonly(a: np.ndarray) -> np.ndarray:
     v = a.view()
     v.setflags(write=False)
@@ -256,11 +260,12 @@ class MonteCarloLocalizer:
         self.monitor = ConfidenceMonitor(config.confidence)
 
     # -- initialisation ----------------------------------------------------------
-    def init_pose(self, mean, std, particles: int | None = None) -> None:
+    def init_pose(self, mean, std, particles: int | None = None, free_only: bool = False) -> None:
         """Gaussian initialisation around ``mean`` ``(3,)`` with per-axis ``std`` ``(3,)`` [m, m, rad].
 
         ``particles`` overrides the configured count for this start (a wide
-        re-seed after the filter got lost needs more than tracking).
+        re-seed after the filter got lost needs more than tracking);
+        ``free_only`` draws again the poses that fall outside the map's free cells.
         """
         mean = np.asarray(mean, dtype=np.float64).reshape(-1)
         std = np.asarray(std, dtype=np.float64).reshape(-1)
@@ -272,6 +277,14 @@ class MonteCarloLocalizer:
         if n < 1:
             raise ConfigError(f"particles must be >= 1, got {particles!r}")
         p = mean + std * self.rng.standard_normal((n, 3))
+        if free_only:
+            # Redraw the poses that fell on walls or unknown space: inside a solid block every end
+            # point lands on an occupied cell, and such a pose can outscore the robot's own.
+            for _ in range(20):
+                bad = np.flatnonzero(~self.grid.is_free(p[:, :2]))
+                if bad.size == 0:
+                    break
+                p[bad] = mean + std * self.rng.standard_normal((bad.size, 3))
         p[:, 2] = wrap_angle(p[:, 2])
         self._reset(p)
 
@@ -385,6 +398,11 @@ class MonteCarloLocalizer:
             return False
         self._force_update = False
         p = model.score(self._particles, scan, ends)
+        # A robot cannot stand inside a wall: from there every end point lands on occupied cells,
+        # and such a pose may outscore the robot's own. Those particles keep a trace of weight only.
+        inside = self._in_obstacle(self._particles)
+        if inside.any():
+            p = np.where(inside, p * _IN_OBSTACLE_WEIGHT, p)
         w = self._weights * p
         total = float(w.sum())
         self._weights = w / total
@@ -404,6 +422,14 @@ class MonteCarloLocalizer:
         if self.n_eff < self.config.resample_ess_ratio * self.n_particles:
             self._resample()
         return True
+
+    def _in_obstacle(self, particles: np.ndarray) -> np.ndarray:
+        cells = self.grid.geometry.world_to_cell(particles[:, :2])
+        inside = self.grid.geometry.contains(cells)
+        out = np.zeros(len(particles), dtype=bool)
+        rc = cells[inside]
+        out[inside] = self.grid.occupied[rc[:, 0], rc[:, 1]]
+        return out
 
     def _judge(self, endpoints_base: np.ndarray) -> None:
         # The posterior's dominant cluster (cached for estimate() until the next update).

@@ -14,7 +14,7 @@ import numpy as np
 
 from toponav.control.dwa import DWAConfig, DynamicWindow
 from toponav.control.follower import PurePursuit, PurePursuitConfig
-from toponav.control.recovery import ScanMemory, rear_clear
+from toponav.control.recovery import ScanMemory, blind_points, rear_clear
 from toponav.core.errors import ConfigError, NoRoute
 from toponav.core.se2 import distance, inverse, transform_points
 from toponav.core.types import Command, NavState, NavStatus, Observation, RobotSpec
@@ -38,8 +38,14 @@ class MetricConfig:
 
     Parameters
     ----------
-    particles, max_beams, sigma_hit, z_hit, z_rand, max_dist, alphas
+    particles, max_beams, sigma_hit, z_hit, z_rand, max_dist, alphas, sensor_model, temperature
         Localizer settings, as in :class:`~toponav.localization.mcl.MCLConfig`.
+        The laser model is the tempered product of per-beam likelihoods
+        (``likelihood_field_product``, temperature 10), not AMCL's
+        ``1 + sum pz**3``: along a corridor whose walls repeat, AMCL's weak
+        weighting lets the cloud spread faster than the few distinctive beams
+        pull it back (0.5 m off in a 30 m corridor with a door niche every
+        5 m, where the product stays within 0.25 m; see docs/real-maps.md).
         The motion noise ``alphas`` are below Nav2's 0.2 defaults: with
         AMCL's weak ``1 + sum(pz^3)`` likelihood, 0.2 lets the cloud spread
         faster than the scans can pull it back in repetitive layouts (open-plan
@@ -79,8 +85,9 @@ class MetricConfig:
         to be clear for ``clear_time = 0.5`` s of travel, not the whole 1.5 s
         horizon: with the whole horizon no arc fits a door the path turns
         through, and the robot creeps at 1 cm/s until it is declared stuck.
-        ``squeeze_margin = 0.01``: where no forward arc keeps the 5 cm safety
-        margin (a 0.6 m door for a 0.5 m robot), slow arcs that keep 1 cm may pass.
+        ``squeeze_margin = 0.03``: where no forward arc keeps the 5 cm safety
+        margin (a 0.6 m door for a 0.5 m robot), slow arcs that keep 3 cm may
+        pass (not less: the lidar's range noise is 1 cm).
     lost_updates
         Consecutive measurement updates in which the filter says ``lost`` (see
         :mod:`toponav.localization.confidence`) before the robot stops and
@@ -98,6 +105,10 @@ class MetricConfig:
     start_snap
         A start (the estimate) in inflated space moves up to this far [m] to
         a cell the robot fits in before planning.
+    narrow_margin, narrow_cost
+        Cells whose clearance is below the robot radius plus ``narrow_margin``
+        [m] cost ``narrow_cost`` more to the planner: a gap under 0.7 m for a
+        0.5 m robot is taken only when the way round is some 10-20 m longer.
     """
 
     particles: int = 2000
@@ -106,7 +117,7 @@ class MetricConfig:
     z_hit: float = 0.5
     z_rand: float = 0.5
     max_dist: float = 2.0
-    sensor_model: str = "likelihood_field"
+    sensor_model: str = "likelihood_field_product"
     temperature: float = 10.0
     alphas: tuple[float, float, float, float] = (0.05, 0.02, 0.05, 0.02)
     goal_tolerance: float = 0.15
@@ -122,7 +133,7 @@ class MetricConfig:
     converged_updates: int = 5
     global_particles: int = 30000
     stuck_timeout_s: float = 20.0
-    dwa: DWAConfig = DWAConfig(clear_time=0.5, squeeze_margin=0.01)
+    dwa: DWAConfig = DWAConfig(clear_time=0.5, squeeze_margin=0.03)
     lost_updates: int = 3
     reseed_std: tuple[float, float, float] = (1.5, 1.5, 0.6)
     reseed_particles: int = 10000
@@ -134,6 +145,10 @@ class MetricConfig:
     block_radius: float = 0.5
     block_cost: float = 25.0
     start_snap: float = 1.0
+    narrow_margin: float = 0.1
+    narrow_cost: float = 20.0
+    mark_range: float = 3.0
+    mark_unmapped_beyond: float = 0.15
 
     def __post_init__(self) -> None:
         if isinstance(self.dwa, dict):
@@ -244,7 +259,11 @@ class MetricNavigator(Navigator):
         self._planner = GridPlanner(
             prior.grid,
             self.robot.radius,
-            GridPlannerConfig(inflation_radius=self.robot.radius + self.config.inflation_margin),
+            GridPlannerConfig(
+                inflation_radius=self.robot.radius + self.config.inflation_margin,
+                narrow_margin=self.config.narrow_margin,
+                narrow_cost=self.config.narrow_cost,
+            ),
         )
         self._last_cmd = Command()
         self._est = None
@@ -286,6 +305,11 @@ class MetricNavigator(Navigator):
         obstacles = obs.scan.points_base() if obs.scan is not None else np.zeros((0, 2))
         if obs.scan is not None:
             self._memory.add(obs.t, obs.odom, obstacles)
+            # What the lidar saw a moment ago behind it counts as an obstacle too.
+            fov = float(np.ptp(obs.scan.angles)) if len(obs.scan.angles) else 0.0
+            hidden = blind_points(self._memory.points_base(obs.odom), fov, 1.0)
+            if len(hidden):
+                obstacles = np.concatenate([obstacles, hidden], axis=0)
 
         if updated:
             self._judge_localization(obs.t, est)
@@ -335,7 +359,9 @@ class MetricNavigator(Navigator):
             if self._lost_run >= cfg.lost_updates:
                 self._start_reseed(t, est, global_=False)
             return
-        found = mcl.converged() and state is LocalizerState.TRACKING
+        # Converged and not contradicted by the scans (in a world cluttered with what the map
+        # lacks the fit may never reach "tracking", and the robot must still go on).
+        found = mcl.converged() and state is not LocalizerState.LOST
         self._converged_run = self._converged_run + 1 if found else 0
         if self._converged_run >= cfg.converged_updates:
             self._localized = True
@@ -351,7 +377,8 @@ class MetricNavigator(Navigator):
         if global_:
             self._mcl.init_global(max(cfg.global_particles, cfg.particles))
         else:
-            self._mcl.init_pose(est, np.asarray(cfg.reseed_std), max(cfg.reseed_particles, cfg.particles))
+            n = max(cfg.reseed_particles, cfg.particles)
+            self._mcl.init_pose(est, np.asarray(cfg.reseed_std), n, free_only=True)
         self._relocalizations += 1
         self._localized = False
         self._global_reseed = global_
@@ -389,6 +416,12 @@ class MetricNavigator(Navigator):
             return None
         except NoRoute as err:
             self._plan_failures += 1
+            if self._planner.has_marks:
+                # What the robot marked (a person it took for furniture, a door since opened) may
+                # close the only way: forget the marks and plan on the map alone.
+                self._planner.clear_marks()
+                self._last_plan_t = -np.inf
+                return self._stop()
             if not self._route_exists():
                 self._status = NavStatus.failed(f"no_route: {err}")
                 return self._stop()
@@ -428,8 +461,14 @@ class MetricNavigator(Navigator):
         if not self._progress.stuck(obs.t, est):
             return None
         self._progress.reset()
+        if self._mcl.state is not LocalizerState.TRACKING:
+            # Not moving and not sure where it is: the path may lead into a wall only because the
+            # estimate is wrong. Find the robot again before trying harder.
+            self._start_reseed(obs.t, est, global_=False)
+            return self._stop()
         if self._goal_backoffs >= cfg.max_backoffs or self._path is None:
             return None
+        self._mark_unmapped(obs, est)
         self._block_at = self._blocked_point(est)
         self._goal_backoffs += 1
         self._backoffs += 1
@@ -440,6 +479,16 @@ class MetricNavigator(Navigator):
         # No room behind: mark and replan from here.
         self._backoff_until = obs.t
         return None
+
+    def _mark_unmapped(self, obs: Observation, est: np.ndarray) -> None:
+        """Put what the scan shows within reach and the map lacks (furniture, boxes) into the
+        planner's map, so that the next plan goes round it."""
+        if obs.scan is None:
+            return
+        pts = transform_points(est, obs.scan.points_base())
+        d_robot = np.hypot(*(pts - est[:2]).T)
+        unexplained = self._mcl.field.distance_at(pts) > self.config.mark_unmapped_beyond
+        self._planner.mark_obstacles(pts[unexplained & (d_robot <= self.config.mark_range)])
 
     def _blocked_point(self, est: np.ndarray) -> np.ndarray:
         """The point of the path about half a metre past the robot: where it could not get through."""

@@ -42,6 +42,8 @@ def inflate(
     inflation_radius: float | None = None,
     cost_scaling: float = 3.0,
     weight: float = 3.0,
+    narrow_margin: float = 0.0,
+    narrow_cost: float = 0.0,
 ) -> np.ndarray:
     """Cost map ``(rows, cols)`` float64 for :func:`astar_grid`.
 
@@ -57,6 +59,12 @@ def inflate(
         Extra cost at the edge of the lethal zone: a cell with clearance
         ``d`` in ``[robot_radius, inflation_radius]`` costs
         ``1 + weight * exp(-cost_scaling * (d - robot_radius))``.
+    narrow_margin, narrow_cost
+        Cells with clearance below ``robot_radius + narrow_margin`` cost
+        ``narrow_cost`` more: a gap barely wider than the robot, which it can
+        pass only slowly and with centimetres to spare (or not at all, when
+        the map is a few centimetres off), is taken only when the way round
+        is that much longer.
     """
     if inflation_radius is None:
         inflation_radius = robot_radius + 0.4
@@ -70,10 +78,14 @@ def inflate(
         raise ConfigError(f"cost_scaling must be positive, got {cost_scaling!r}")
     if not (weight >= 0 and np.isfinite(weight)):
         raise ConfigError(f"weight must be >= 0, got {weight!r}")
+    if not (narrow_margin >= 0 and np.isfinite(narrow_margin) and narrow_cost >= 0 and np.isfinite(narrow_cost)):
+        raise ConfigError(f"narrow_margin and narrow_cost must be >= 0, got {narrow_margin!r}, {narrow_cost!r}")
     d = clearance(grid)
     cost = np.ones(grid.shape, dtype=np.float64)
     near = d <= inflation_radius
     cost[near] += weight * np.exp(-cost_scaling * (d[near] - robot_radius))
+    if narrow_cost > 0.0 and narrow_margin > 0.0:
+        cost[d < robot_radius + narrow_margin] += narrow_cost
     cost[(d < robot_radius) | grid.blocked] = np.inf
     return cost
 
@@ -200,6 +212,9 @@ class GridPlannerConfig:
     snap_radius
         A start or goal in a lethal cell moves to the nearest non-lethal cell
         within this distance [m].
+    narrow_margin, narrow_cost
+        Extra cost of cells with clearance below the robot radius plus
+        ``narrow_margin`` [m] (see :func:`inflate`); 0 adds none.
     corner_cutting
         Allow diagonal moves past a lethal edge neighbour (see :func:`astar_grid`);
         safe here because lethal zones are inflated by the robot radius.
@@ -210,6 +225,8 @@ class GridPlannerConfig:
     weight: float = 3.0
     snap_radius: float = 0.5
     corner_cutting: bool = True
+    narrow_margin: float = 0.0
+    narrow_cost: float = 0.0
 
     def __post_init__(self) -> None:
         if self.inflation_radius is not None and not (
@@ -248,16 +265,53 @@ class GridPlanner:
         infl = self.config.inflation_radius
         if infl is None:
             infl = self.robot_radius + 0.4
-        infl = max(infl, self.robot_radius)
+        self._inflation = max(infl, self.robot_radius)
+        self._marked = np.zeros(grid.shape, dtype=bool)
+        self._penalties: list[tuple[np.ndarray, float, float]] = []
+        self._build_costmap(grid)
+        self._prior_lethal = np.isinf(self.costmap)
+        self._prior_lethal.setflags(write=False)
+        self._components: np.ndarray | None = None
+        self._hmin = _check_cost(self.costmap)[1]
+        self._ws = _Workspace(self.costmap.size)
+
+    def _build_costmap(self, grid: OccupancyGrid) -> None:
         self.costmap = inflate(
-            grid, self.robot_radius, inflation_radius=infl,
+            grid, self.robot_radius, inflation_radius=self._inflation,
             cost_scaling=self.config.cost_scaling, weight=self.config.weight,
+            narrow_margin=self.config.narrow_margin, narrow_cost=self.config.narrow_cost,
         )  # fmt: skip
         self.costmap.setflags(write=False)
         self._base_costmap = self.costmap
-        self._hmin = _check_cost(self.costmap)[1]
-        self._ws = _Workspace(self.costmap.size)
-        self._components: np.ndarray | None = None
+        for xy, radius, extra in self._penalties:
+            self._apply_penalty(xy, radius, extra)
+
+    def mark_obstacles(self, points_xy) -> int:
+        """Add obstacles the robot has seen and the map lacks: the cells holding the map points
+        ``(K, 2)`` [m] become occupied for planning (inflated like the map's own), so that the
+        next plans go round furniture the map does not show (the cost map is rebuilt, penalties
+        kept); :meth:`clear_marks` forgets the marks. Returns the number of new cells."""
+        geo = self.grid.geometry
+        p = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
+        rc = geo.world_to_cell(p[np.all(np.isfinite(p), axis=1)])
+        rc = rc[geo.contains(rc)]
+        new = rc[~self._marked[rc[:, 0], rc[:, 1]]] if len(rc) else rc
+        if len(new) == 0:
+            return 0
+        self._marked[new[:, 0], new[:, 1]] = True
+        self._rebuild()
+        return int(len(np.unique(new, axis=0)))
+
+    def clear_marks(self) -> None:
+        """Forget every obstacle of :meth:`mark_obstacles`."""
+        if self._marked.any():
+            self._marked[:] = False
+            self._rebuild()
+
+    def _rebuild(self) -> None:
+        data = self.grid.data.copy()
+        data[self._marked] = 100
+        self._build_costmap(self.grid.with_data(data))
 
     def add_penalty(self, xy, radius: float, extra: float) -> None:
         """Make the passable cells within ``radius`` [m] of map point ``xy`` cost ``extra`` more.
@@ -269,8 +323,12 @@ class GridPlanner:
         """
         if not (radius > 0 and np.isfinite(radius) and extra >= 0 and np.isfinite(extra)):
             raise ConfigError(f"a penalty needs radius > 0 and extra >= 0, got {radius!r}, {extra!r}")
+        p = np.asarray(xy, dtype=np.float64).reshape(-1)[:2].copy()
+        self._penalties.append((p, float(radius), float(extra)))
+        self._apply_penalty(p, float(radius), float(extra))
+
+    def _apply_penalty(self, p: np.ndarray, radius: float, extra: float) -> None:
         geo = self.grid.geometry
-        p = np.asarray(xy, dtype=np.float64).reshape(-1)[:2]
         rc = geo.world_to_cell(p)
         k = int(np.ceil(radius / geo.resolution)) + 1
         r0, r1 = max(int(rc[0]) - k, 0), min(int(rc[0]) + k + 1, geo.rows)
@@ -288,13 +346,20 @@ class GridPlanner:
 
     def clear_penalties(self) -> None:
         """Drop every penalty of :meth:`add_penalty`."""
+        self._penalties.clear()
         self.costmap = self._base_costmap
 
+    @property
+    def has_marks(self) -> bool:
+        """Whether obstacles of :meth:`mark_obstacles` are in the cost map."""
+        return bool(self._marked.any())
+
     def connected(self, a_xy, b_xy) -> bool:
-        """Whether two map points snap to cells of the same connected region of non-lethal cells."""
+        """Whether the map itself (without marks or penalties) connects two map points: they snap
+        to cells of one connected region of non-lethal cells."""
         if self._components is None:
             # 8-connected, as the search moves.
-            self._components = ndimage.label(~self.lethal, structure=np.ones((3, 3), dtype=bool))[0]
+            self._components = ndimage.label(~self._prior_lethal, structure=np.ones((3, 3), dtype=bool))[0]
         try:
             a, b = self.snap(a_xy), self.snap(b_xy)
         except NoRoute:
