@@ -59,6 +59,41 @@ class TrialResult:
     collisions: list[tuple[float, float, float]] = field(default_factory=list)
     people: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))
     traces: dict[str, np.ndarray] = field(default_factory=dict)
+    kidnap: dict[str, Any] | None = None
+    """With a ``faults.kidnap``: when and where the robot was carried, and how the navigator coped
+    (see :func:`kidnap_figures`)."""
+
+
+#: A re-localization counts once every later estimate is this close [m] to the truth.
+RELOCALIZED_WITHIN_M = 0.5
+
+
+def kidnap_figures(
+    t: np.ndarray, err: np.ndarray, lost: np.ndarray, collided: np.ndarray, k0: int, at_s: float
+) -> dict[str, Any]:
+    """How a navigator coped with being carried away at step ``k0`` (time ``at_s`` [s]).
+
+    ``t``, ``err`` (estimate error [m], NaN where unknown), ``lost`` (the navigator said LOST) and
+    ``collided`` (a collision this step) are per step. ``noticed_after_s`` is the time until the
+    navigator first said LOST; ``relocalized_after_s`` the time until the error stays within
+    :data:`RELOCALIZED_WITHIN_M` to the end (None if it never does); ``collisions_while_lost``
+    counts collisions in between.
+    """
+    out: dict[str, Any] = {"at_s": float(at_s), "noticed_after_s": None, "relocalized_after_s": None}
+    after = np.arange(len(t)) >= k0
+    hit = np.flatnonzero(after & lost)
+    if hit.size:
+        out["noticed_after_s"] = round(float(t[hit[0]] - at_s), 6)
+    if np.isfinite(err[k0:]).any():
+        bad = np.flatnonzero(after & ~(err < RELOCALIZED_WITHIN_M))
+        k1 = k0 if bad.size == 0 else int(bad[-1]) + 1
+        if k1 < len(t):
+            out["relocalized_after_s"] = round(float(t[k1] - at_s), 6)
+        end = k1 if k1 < len(t) else len(t)
+        out["collisions_while_lost"] = int(collided[k0:end].sum())
+    else:
+        out["collisions_while_lost"] = int(collided[k0:].sum())
+    return out
 
 
 def _subsample(particles: np.ndarray, rng_seed: int) -> np.ndarray:
@@ -89,6 +124,13 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
     snapshots: list[Snapshot] = []
     records: list[dict[str, Any]] = []
     nan3 = np.full(3, np.nan)
+    kidnap_step: int | None = None
+    kidnap_task = -1
+    step_t: list[float] = []
+    step_lost: list[bool] = []
+    step_coll: list[bool] = []
+    step_err: list[float] = []
+    coll_seen = 0
     from_place = scenario.start_hint.place or "start"
 
     for ti, task in enumerate(scenario.tasks):
@@ -107,6 +149,9 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
         success, reason = False, "timeout"
         snap_at = {0, max(1, int(2.0 / scenario.dt))}
         for k in range(max_steps):
+            if scenario.kidnap is not None and kidnap_step is None and sim.t >= scenario.kidnap[0]:
+                sim.kidnap(scenario.kidnap[1])
+                kidnap_step, kidnap_task = len(truth), ti
             obs = sim.observe()
             cmd = nav.step(obs)
             e = nav.estimate()
@@ -119,6 +164,11 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
             for key, values in traces.items():
                 values.append(float(tr.get(key, np.nan)))
             task_of_step.append(ti)
+            step_t.append(sim.t)
+            step_lost.append(nav.status.state is NavState.LOST)
+            step_coll.append(sim.collision_count > coll_seen)
+            coll_seen = sim.collision_count
+            step_err.append(float(distance(e, sim.truth)) if scenario.same_frame and e is not None else np.nan)
             if scenario.same_frame and e is not None:
                 loc_err.append(float(distance(e, sim.truth)))
             if k in snap_at:
@@ -167,6 +217,15 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
     def _stack(rows: list[np.ndarray]) -> np.ndarray:
         return np.array(rows, dtype=np.float64).reshape(-1, 3)
 
+    kidnap = None
+    if kidnap_step is not None:
+        kidnap = kidnap_figures(
+            np.array(step_t), np.array(step_err), np.array(step_lost), np.array(step_coll), kidnap_step,
+            scenario.kidnap[0],
+        )  # fmt: skip
+        kidnap["task"] = kidnap_task
+        records[kidnap_task]["kidnap"] = dict(kidnap)
+
     return TrialResult(
         seed=int(seed),
         records=records,
@@ -177,6 +236,7 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
         collisions=list(sim.collisions),
         people=sim.people_trajectory[1:] if sim.crowd is not None else np.zeros((0, 0, 2)),
         traces={k: np.array(v, dtype=np.float64) for k, v in traces.items()},
+        kidnap=kidnap,
     )
 
 

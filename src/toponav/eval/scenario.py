@@ -174,6 +174,15 @@ class LimitsModel(_Model):
         return v
 
 
+class KidnapModel(_Model):
+    at_s: float = Field(gt=0)
+    to: str | tuple[float, float, float]
+
+
+class FaultsModel(_Model):
+    kidnap: KidnapModel | None = None
+
+
 class ScenarioModel(_Model):
     name: str
     world: WorldModel
@@ -189,6 +198,7 @@ class ScenarioModel(_Model):
     limits: LimitsModel = LimitsModel()
     success_radius: float = Field(1.0, gt=0)
     dt: float = Field(0.1, gt=0, le=1.0)
+    faults: FaultsModel = FaultsModel()
     description: str = ""
 
 
@@ -245,6 +255,8 @@ class Scenario:
     extras: dict[str, Any] = field(default_factory=dict)
     people: PeopleConfig | None = None
     task_time_limits: tuple[float, ...] = ()
+    kidnap: tuple[float, np.ndarray] | None = None
+    """``(at_s, T_world_base)``: when [s] and where the robot is carried, unseen by its odometry."""
 
     def goal(self, task: str) -> Goal:
         """The navigator's view of a task: the place's prior-frame position."""
@@ -440,6 +452,19 @@ def scenario_from_model(model: ScenarioModel, path: Path, *, check_places: bool 
         places={n: p.prior for n, p in places.items()},
         extras=extras,
     )
+    kidnap = None
+    if model.faults.kidnap is not None:
+        kn = model.faults.kidnap
+        if isinstance(kn.to, str):
+            if kn.to not in places:
+                known = ", ".join(sorted(places)) or "none"
+                raise ScenarioError(f"{path}: faults.kidnap.to: unknown place {kn.to!r}; known: {known}")
+            to = np.array([*places[kn.to].world, 0.0], dtype=np.float64)
+        else:
+            to = np.array(kn.to, dtype=np.float64)
+        if check_places:
+            _check_on_free(world, to, "faults.kidnap.to", path)
+        kidnap = (float(kn.at_s), to)
     seeds = tuple(model.seeds) if model.seeds else tuple(range(model.trials))
     same_frame = prior_path is not None and prior_path.resolve() == world_path.resolve()
     hint = StartHint(pose=start_prior if st.known else None, std=tuple(st.std), place=st.place)
@@ -463,6 +488,7 @@ def scenario_from_model(model: ScenarioModel, path: Path, *, check_places: bool 
         same_frame=same_frame,
         people=model.world.people.config() if model.world.people and model.world.people.count > 0 else None,
         task_time_limits=tuple(float(t) for t in per_task) if per_task is not None else (),
+        kidnap=kidnap,
     )
 
 

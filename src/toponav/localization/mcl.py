@@ -260,12 +260,16 @@ class MonteCarloLocalizer:
         self.monitor = ConfidenceMonitor(config.confidence)
 
     # -- initialisation ----------------------------------------------------------
-    def init_pose(self, mean, std, particles: int | None = None, free_only: bool = False) -> None:
+    def init_pose(
+        self, mean, std, particles: int | None = None, free_only: bool = False, global_share: float = 0.0
+    ) -> None:
         """Gaussian initialisation around ``mean`` ``(3,)`` with per-axis ``std`` ``(3,)`` [m, m, rad].
 
         ``particles`` overrides the configured count for this start (a wide
         re-seed after the filter got lost needs more than tracking);
-        ``free_only`` draws again the poses that fall outside the map's free cells.
+        ``free_only`` draws again the poses that fall outside the map's free cells;
+        ``global_share`` of the particles are spread over the whole free space
+        instead (a robot that was carried may be anywhere).
         """
         mean = np.asarray(mean, dtype=np.float64).reshape(-1)
         std = np.asarray(std, dtype=np.float64).reshape(-1)
@@ -285,6 +289,11 @@ class MonteCarloLocalizer:
                 if bad.size == 0:
                     break
                 p[bad] = mean + std * self.rng.standard_normal((bad.size, 3))
+        if not 0.0 <= global_share <= 1.0:
+            raise ConfigError(f"global_share must be in [0, 1], got {global_share!r}")
+        k = int(round(global_share * n))
+        if k:
+            p[n - k :] = self._random_poses(k)
         p[:, 2] = wrap_angle(p[:, 2])
         self._reset(p)
 

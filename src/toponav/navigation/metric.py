@@ -92,8 +92,10 @@ class MetricConfig:
         Consecutive measurement updates in which the filter says ``lost`` (see
         :mod:`toponav.localization.confidence`) before the robot stops and
         re-localizes: the particles are spread around the last estimate
-        (``reseed_std``, ``reseed_particles``), and, when that has not found the
-        robot within ``reseed_timeout_s`` [s], over the whole map.
+        (``reseed_std``, ``reseed_particles``; ``reseed_global_share`` of them over
+        the whole map, for a robot that was carried far), and, when that has not
+        found the robot within ``reseed_timeout_s`` [s] or the robot is lost again
+        soon after, all over the whole map.
     backoff_after_s, backoff_s, backoff_speed, max_backoffs
         When the estimate has not moved ``0.15`` m for ``backoff_after_s`` [s]
         (a gap the map shows wider than the robot finds it, furniture in the
@@ -138,6 +140,7 @@ class MetricConfig:
     reseed_std: tuple[float, float, float] = (1.5, 1.5, 0.6)
     reseed_particles: int = 10000
     reseed_timeout_s: float = 25.0
+    reseed_global_share: float = 0.3
     backoff_after_s: float = 6.0
     backoff_s: float = 2.0
     backoff_speed: float = 0.15
@@ -166,6 +169,8 @@ class MetricConfig:
         for name in ("reseed_timeout_s", "backoff_after_s", "backoff_s", "backoff_speed", "block_radius"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)!r}")
+        if not 0.0 <= self.reseed_global_share <= 1.0:
+            raise ConfigError(f"reseed_global_share must be in [0, 1], got {self.reseed_global_share!r}")
         for name in ("block_cost", "start_snap"):
             if not getattr(self, name) >= 0:
                 raise ConfigError(f"{name} must be >= 0, got {getattr(self, name)!r}")
@@ -235,6 +240,7 @@ class MetricNavigator(Navigator):
         self._est = None
         self._localized = False
         self._converged_run = 0
+        self._settled_run = 0
         self._lost_run = 0
         self._reseed_t: float | None = None
         self._global_reseed = False
@@ -269,6 +275,7 @@ class MetricNavigator(Navigator):
         self._est = None
         self._localized = start.pose is not None
         self._converged_run = 0
+        self._settled_run = 0
         self._lost_run = 0
         self._reseed_t = None
         self._global_reseed = start.pose is None
@@ -359,11 +366,13 @@ class MetricNavigator(Navigator):
             if self._lost_run >= cfg.lost_updates:
                 self._start_reseed(t, est, global_=False)
             return
-        # Converged and not contradicted by the scans (in a world cluttered with what the map
-        # lacks the fit may never reach "tracking", and the robot must still go on).
-        found = mcl.converged() and state is not LocalizerState.LOST
-        self._converged_run = self._converged_run + 1 if found else 0
-        if self._converged_run >= cfg.converged_updates:
+        # Converged, with scans that fit ("tracking"); in a world cluttered with what the map lacks
+        # the fit may never get there, so a cloud that stays converged and not "lost" four times as
+        # long counts too.
+        converged = mcl.converged()
+        self._converged_run = self._converged_run + 1 if converged and state is LocalizerState.TRACKING else 0
+        self._settled_run = self._settled_run + 1 if converged and state is not LocalizerState.LOST else 0
+        if self._converged_run >= cfg.converged_updates or self._settled_run >= 4 * cfg.converged_updates:
             self._localized = True
             self._lost_run = 0
             self._trusted = est[:2].copy()
@@ -374,16 +383,21 @@ class MetricNavigator(Navigator):
 
     def _start_reseed(self, t: float, est: np.ndarray, *, global_: bool) -> None:
         cfg = self.config
+        if self._reseed_t is not None and t - self._reseed_t < 2.0 * cfg.reseed_timeout_s:
+            # Lost again soon after a local re-seed: that one settled on a look-alike nearby.
+            global_ = True
         if global_:
             self._mcl.init_global(max(cfg.global_particles, cfg.particles))
         else:
             n = max(cfg.reseed_particles, cfg.particles)
-            self._mcl.init_pose(est, np.asarray(cfg.reseed_std), n, free_only=True)
+            std = np.asarray(cfg.reseed_std)
+            self._mcl.init_pose(est, std, n, free_only=True, global_share=cfg.reseed_global_share)
         self._relocalizations += 1
         self._localized = False
         self._global_reseed = global_
         self._reseed_t = t
         self._converged_run = 0
+        self._settled_run = 0
         self._lost_run = 0
         self._path = None
         self._backoff_until = None

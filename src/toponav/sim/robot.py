@@ -75,6 +75,20 @@ class DiffDriveRobot:
         self.release_margin = 0.05
         """Clearance [m] beyond the radius that ends a contact."""
 
+    def teleport(self, pose) -> None:
+        """Carry the robot to ``pose`` ``(3,)`` ``T_world_base`` (a kidnapping), at rest."""
+        p = np.asarray(pose, dtype=np.float64)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ConfigError(f"robot pose must be a finite (x, y, theta), got {pose!r}")
+        clearance = self.world.clearance_xy(float(p[0]), float(p[1]))
+        if clearance < self.spec.radius:
+            raise ConfigError(
+                f"pose ({p[0]:.3f}, {p[1]:.3f}) has clearance {clearance:.3f} m, less than the robot radius"
+            )
+        self._x, self._y, self._th = float(p[0]), float(p[1]), float(wrap_angle(p[2]))
+        self._v = self._w = 0.0
+        self._in_contact = False
+
     @property
     def pose(self) -> np.ndarray:
         """``(3,)`` true pose ``T_world_base``."""

@@ -163,6 +163,13 @@ class Simulator:
             self._obs = Observation(t=self.t, odom=self.odometry.pose, scan=scan, image=image)
         return self._obs
 
+    def kidnap(self, pose_world) -> None:
+        """Carry the robot to ``pose_world`` ``(3,)``: its odometry does not see it (the wheels did not
+        turn), so the navigator must notice from its sensors alone."""
+        self.robot.teleport(pose_world)
+        self.odometry.reset(self.robot.xyt)
+        self._obs = None
+
     def step(self, cmd: Command) -> None:
         """Apply ``cmd`` for one ``dt``: move the robot, then the people; update the odometry."""
         self.robot.step(cmd, self.dt)
