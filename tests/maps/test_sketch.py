@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import cv2
 import numpy as np
@@ -10,9 +11,12 @@ import pytest
 
 from toponav.core.errors import ConfigError, MapFormatError
 from toponav.maps.grid import OccupancyGrid
-from toponav.maps.sketch import dominant_direction, import_sketch, read_sketch_image, sketch_from_image
+from toponav.maps.sketch import SketchConfig, dominant_direction, import_sketch, read_sketch_image, sketch_from_image
 
 T = 4  # drawn stroke thickness [px]
+# Pixel size of the three-rooms drawings: their pen gaps (up to 3 T = 12 px) are 0.3 m, narrower than
+# any robot; at 0.05 m/px they would be 0.6 m openings, which the import must leave open.
+RES3 = 0.025
 SIZE = (440, 520)  # (H, W) of the synthetic pictures
 
 
@@ -100,9 +104,9 @@ def free_labels(grid: OccupancyGrid) -> np.ndarray:
 @pytest.mark.parametrize(("angle", "seed"), [(12.0, 0), (-33.0, 1), (0.0, 2)])
 def test_rooms_stay_closed_door_stays_open_outside_unknown(angle, seed):
     d, img = three_rooms(angle, seed)
-    grid = sketch_from_image(img, 0.05)
+    grid = sketch_from_image(img, RES3)
     assert grid.shape == img.shape
-    assert grid.geometry.resolution == 0.05 and grid.geometry.origin == (0.0, 0.0, 0.0)
+    assert grid.geometry.resolution == RES3 and grid.geometry.origin == (0.0, 0.0, 0.0)
     assert 3.0 <= grid.meta["stroke_width_px"] <= 8.0
     lab = free_labels(grid)
     a, b, c = (lab[d.cell(p)] for p in [(60, 80), (180, 80), (300, 80)])
@@ -127,6 +131,52 @@ def test_rooms_stay_closed_door_stays_open_outside_unknown(angle, seed):
     assert not grid.occupied[d.cell((120, 80))]
 
 
+def _outline_with_door(res: float, door_m: float, pen_skip_m: float) -> tuple[np.ndarray, Callable]:
+    """Two 6 x 5 m rooms drawn with 2 px strokes at ``res`` m/px: a door of ``door_m`` in the wall between
+    them (edge to edge), a pen skip of ``pen_skip_m`` in the outer wall."""
+    px = lambda v: int(round(v / res))  # noqa: E731
+    w, h, o = px(12.0), px(5.0), 20
+    img = np.full((h + 2 * o, w + 2 * o), 255, np.uint8)
+
+    def line(x0, y0, x1, y1):
+        cv2.line(img, (o + px(x0), o + px(y0)), (o + px(x1), o + px(y1)), 0, 2)
+
+    line(0, 0, 12, 0), line(0, 5, 12, 5), line(12, 0, 12, 5)
+    line(0, 0, 0, 2.5 - pen_skip_m / 2), line(0, 2.5 + pen_skip_m / 2, 0, 5)
+    half = door_m / 2 + res  # the 2 px stroke reaches a pixel past its end point
+    line(6, 0, 6, 2.5 - half), line(6, 2.5 + half, 6, 5)
+    return img, lambda x, y: (img.shape[0] - 1 - (o + px(y)), o + px(x))
+
+
+@pytest.mark.parametrize("res", [0.05, 0.1])
+def test_a_door_the_robot_fits_through_stays_open(res):
+    """A 0.6 m door in a thin-stroke outline stays open at the import's resolution (it used to be
+    bridged, as four stroke widths were more than the door), and the rooms stay connected after
+    eroding the free space by 0.2 m; a pen skip narrower than any robot is still closed."""
+    img, cell = _outline_with_door(res, 0.6, 0.15)
+    grid = sketch_from_image(img, res)
+    assert grid.meta["bridge_px"] * res < SketchConfig().keep_open
+    lab = free_labels(grid)
+    left, right = lab[cell(3.0, 2.5)], lab[cell(9.0, 2.5)]
+    assert left != 0 and left == right
+    assert grid.data[cell(-0.5, 2.5)] == -1  # the pen skip held: outside is outside
+    r = int(round(0.2 / res))
+    eroded = cv2.erode(grid.free.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+    lab2 = cv2.connectedComponents(eroded, connectivity=8)[1]
+    assert lab2[cell(3.0, 2.5)] != 0 and lab2[cell(3.0, 2.5)] == lab2[cell(9.0, 2.5)]
+
+
+def test_keep_open_bounds_the_bridged_gap():
+    """``keep_open`` caps the bridged gap whatever the stroke width: 0 closes nothing longer than 1 px."""
+    img, cell = _outline_with_door(0.05, 0.6, 0.15)
+    with pytest.raises(ConfigError):
+        SketchConfig(keep_open=0.0)
+    wide = sketch_from_image(img, 0.05, config=SketchConfig(keep_open=2.0, bridge_factor=10.0))
+    assert wide.meta["bridge_px"] * 0.05 > 0.6
+    lab = free_labels(wide)
+    assert lab[cell(3.0, 2.5)] != lab[cell(9.0, 2.5)]  # with the cap lifted the door is bridged
+
+
 def test_grid_row_zero_is_the_bottom_of_the_picture():
     rng = np.random.default_rng(3)
     d = Drawing(0.0, (180, -60))  # one room, in the upper part of the picture
@@ -144,7 +194,7 @@ def test_photographed_sheet_on_a_dark_table():
     d, img = three_rooms(8.0, 5)
     photo = img.copy()
     photo[:45], photo[-45:], photo[:, :50], photo[:, -50:] = 25, 25, 25, 25
-    grid = sketch_from_image(photo, 0.05)
+    grid = sketch_from_image(photo, RES3)
     lab = free_labels(grid)
     assert lab[d.cell((60, 80))] == lab[d.cell((180, 80))] != lab[d.cell((300, 80))]
     assert (np.bincount(lab.ravel())[1:] > 500).sum() == 2
@@ -155,11 +205,11 @@ def test_photographed_sheet_on_a_dark_table():
 
 def test_import_from_files_grey_rgba_16bit(tmp_path):
     d, img = three_rooms(5.0, 4)
-    ref = sketch_from_image(img, 0.05)
+    ref = sketch_from_image(img, RES3)
     grey_png = tmp_path / "sketch.png"
     cv2.imwrite(str(grey_png), img)
     assert np.array_equal(read_sketch_image(grey_png), img)
-    g = import_sketch(grey_png, 0.05)
+    g = import_sketch(grey_png, RES3)
     assert np.array_equal(g.data, ref.data) and g.meta["source"] == str(grey_png)
 
     # an app drawing: strokes opaque, canvas transparent (its colour is black, and must read as paper)
@@ -170,7 +220,7 @@ def test_import_from_files_grey_rgba_16bit(tmp_path):
     grey = read_sketch_image(app)
     assert grey.dtype == np.uint8 and grey.shape == img.shape
     assert grey[0, 0] == 255 and grey.min() < 80
-    lab = free_labels(import_sketch(app, 0.05))
+    lab = free_labels(import_sketch(app, RES3))
     assert lab[d.cell((60, 80))] == lab[d.cell((180, 80))] != lab[d.cell((300, 80))]
 
     deep = tmp_path / "deep.png"

@@ -20,7 +20,11 @@ image pixels:
    end (an end point of the skeleton) are kept, so room corners and
    T-junctions, where the segments also meet ink on both sides, keep their
    shape. (A disk closing would fill narrow corridors and round room corners
-   long before it bridged a gap of a few stroke widths.)
+   long before it bridged a gap of a few stroke widths.) The segments are
+   never so long that they would close an opening of ``keep_open`` metres
+   (at ``approx_resolution``): with thin strokes at a fine resolution, four
+   stroke widths are less than a door, but with thick strokes at a coarse
+   one they were more, and drawn doors the robot fits through closed.
 6. drop the specks again (small components after bridging) and fill enclosed
    holes too small to be a room (inside letters, between double strokes);
 7. free space: ink is occupied; free pixels 4-connected to the image border
@@ -95,6 +99,12 @@ class SketchConfig:
     min_room_strokes
         Enclosed free components smaller than ``(min_room_strokes * w)**2`` pixels
         are filled with ink (holes of letters, gaps between double strokes).
+    keep_open
+        Width [m, at the import's ``approx_resolution``] of the narrowest opening
+        that gap bridging must leave open, whatever the stroke width: a gap
+        this wide is a door or a passage the drawing means (a 0.5 m robot
+        needs 0.5 m; a person drawing a 0.6 m door within 15 % of scale
+        leaves at least 0.5 m). Only narrower gaps are bridged.
     """
 
     background_frac: float = 0.06
@@ -107,6 +117,7 @@ class SketchConfig:
     speck_strokes: float = 3.0
     speck_frac: float = 0.01
     min_room_strokes: float = 3.0
+    keep_open: float = 0.4
 
     def __post_init__(self) -> None:
         for name in (
@@ -119,7 +130,7 @@ class SketchConfig:
             v = getattr(self, name)
             if not (0.0 < v < 1.0):
                 raise ConfigError(f"SketchConfig.{name} must be in (0, 1), got {v!r}")
-        for name in ("min_paper_level", "bridge_factor", "speck_strokes", "min_room_strokes"):
+        for name in ("min_paper_level", "bridge_factor", "speck_strokes", "min_room_strokes", "keep_open"):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 raise ConfigError(f"SketchConfig.{name} must be positive, got {v!r}")
@@ -248,13 +259,23 @@ def _drop_small_components(ink: np.ndarray, min_area: float = 0.0, min_diag: flo
     return keep[labels]
 
 
-def _bridge_gaps(ink: np.ndarray, length: float, orientations: int, stroke_width: float) -> np.ndarray:
-    """Bridge the gaps between stroke ends shorter than ``length`` px.
+def _bridge_length(length: float, keep_open_px: float) -> int:
+    """Odd length [px] of the gap-closing segments: ``length`` rounded up to odd, but short enough
+    that no gap of ``keep_open_px`` px closes (a segment of ``k`` px closes gaps up to ``k - 1`` px)."""
+    k = _odd(length)
+    k_max = int(math.ceil(keep_open_px - 1e-9))
+    if k_max % 2 == 0:
+        k_max -= 1
+    return max(1, min(k, k_max))
+
+
+def _bridge_gaps(ink: np.ndarray, length: int, orientations: int, stroke_width: float) -> np.ndarray:
+    """Bridge the gaps between stroke ends shorter than ``length`` px (odd).
 
     Union of closings of ``ink`` with centred line segments of ``length`` px in
     ``orientations`` directions, of which only the parts touching a stroke end are kept.
     """
-    k = _odd(length)
+    k = int(length)
     if k < 3:
         return ink
     src = ink.astype(np.uint8)
@@ -356,7 +377,7 @@ def sketch_from_image(
         drawing free (0), the area outside it (free pixels connected to the image
         border, or to a solid dark area at the border such as the table around
         a photographed sheet) unknown (-1). ``meta`` holds ``source``, ``stroke_width_px`` and
-        ``bridge_px`` (the longest gap that is closed).
+        ``bridge_px`` (the longest gap that is closed; below ``keep_open / approx_resolution``).
 
     Raises
     ------
@@ -423,8 +444,9 @@ def sketch_from_image(
         raise MapFormatError(f"{source}: no free space: ink covers {100 * ink.mean():.0f} % of the image")
 
     # 5.-6. bridge small gaps, drop specks
-    bridge = cfg.bridge_factor * sw
-    ink = _bridge_gaps(ink, bridge, int(cfg.bridge_orientations), sw)
+    k_bridge = _bridge_length(cfg.bridge_factor * sw, cfg.keep_open / res)
+    bridge = float(k_bridge - 1) if k_bridge >= 3 else 0.0
+    ink = _bridge_gaps(ink, k_bridge, int(cfg.bridge_orientations), sw)
     ink = _drop_small_components(ink, min_diag=max(cfg.speck_strokes * sw, cfg.speck_frac * math.hypot(h, w)))
     if not ink.any():
         raise MapFormatError(f"{source}: no strokes found (only specks darker than the paper)")
