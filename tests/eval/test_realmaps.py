@@ -262,3 +262,18 @@ def test_cli_bad_input_is_one_error_line(capsys, tmp_path):
         assert main(["bench", "realmaps", *args, "--out", str(tmp_path / "o")]) == 2
         err = capsys.readouterr().err.strip()
         assert err.startswith("error:") and needle in err and len(err.splitlines()) == 1
+
+
+def test_goals_of_a_log_map_stay_near_where_the_robot_drove():
+    """Free space seen only through windows (far from the log's path) is not where goals go."""
+    from toponav.eval.realmaps import DRIVEN_RADIUS, _near_driven
+    from toponav.maps.grid import GridGeometry
+
+    geo = GridGeometry(0.1, (0.0, 0.0, 0.0), (100, 200))
+    reachable = np.ones(geo.shape, dtype=bool)
+    path = np.stack([np.linspace(1.0, 9.0, 50), np.full(50, 5.0)], axis=1)  # drove along y = 5, x in [1, 9]
+    near = _near_driven(reachable, geo, path)
+    xy = geo.cell_to_world(np.argwhere(near))
+    d = np.min(np.hypot(xy[:, None, 0] - path[None, :, 0], xy[:, None, 1] - path[None, :, 1]), axis=1)
+    assert near.any() and d.max() <= DRIVEN_RADIUS + 0.1
+    assert not near[:, 150:].any()  # x > 15 m: seen, never driven

@@ -74,6 +74,8 @@ QUALITIES = ("good", "fair", "poor")
 #: The robot of the benches: a 0.25 m disc, 0.5 m/s, a 270-degree 360-beam 10 m lidar.
 ROBOT: dict[str, Any] = {"radius": 0.25, "max_speed": 0.5, "lidar": {"beams": 360, "fov_deg": 270, "max_range": 10.0}}
 
+DRIVEN_RADIUS = 2.0
+"""On a map built from a log, goals lie within this [m] of where the robot drove."""
 GOAL_MARGIN = 0.05
 """Goals lie at least robot radius + this [m] from anything solid."""
 SEPARATION_M = 3.0
@@ -116,6 +118,12 @@ class RealMap:
         ``data folder -> OccupancyGrid``.
     robot_radius
         Robot radius [m] on this map.
+    driven
+        For a map built from a log: ``data folder -> (K, 2)`` positions [m] the
+        robot drove through. Goals are drawn within :data:`DRIVEN_RADIUS` of
+        them: such a map also holds free space seen through windows and open
+        doors (ray fans outside the building) where no robot drove, where the
+        map is a few beams, not a building.
     """
 
     name: str
@@ -124,6 +132,7 @@ class RealMap:
     kind: str
     build: Callable[[Path], OccupancyGrid]
     robot_radius: float = 0.25
+    driven: Callable[[Path], np.ndarray] | None = None
 
     def available(self, data: Path) -> bool:
         return all((data / s).is_file() for s in self.sources)
@@ -163,6 +172,16 @@ def _log_map(rel: str) -> Callable[[Path], OccupancyGrid]:
         return map_from_log(read_log(data / rel, poses="auto"), LogMappingConfig())
 
     return build
+
+
+def _log_positions(rel: str) -> Callable[[Path], np.ndarray]:
+    def positions(data: Path) -> np.ndarray:
+        from toponav.io.logs import read_log
+
+        ref = np.asarray(read_log(data / rel, poses="auto").reference, dtype=np.float64)
+        return ref[np.all(np.isfinite(ref), axis=1), :2]
+
+    return positions
 
 
 def houseexpo_grid(doc: Mapping[str, Any], resolution: float = 0.05, margin: float = 0.5) -> OccupancyGrid:
@@ -268,18 +287,22 @@ MAPS: dict[str, RealMap] = {
         RealMap(
             "intel", "Intel Research Lab Seattle, map built from the corrected Radish log",
             (f"{_CARMEN}/intel-corrected.log.gz",), "slam", _log_map(f"{_CARMEN}/intel-corrected.log.gz"),
+            driven=_log_positions(f"{_CARMEN}/intel-corrected.log.gz"),
         ),
         RealMap(
             "freiburg-079", "University of Freiburg building 079, map built from the corrected Radish log",
             (f"{_CARMEN}/freiburg-079-corrected.log.gz",), "slam", _log_map(f"{_CARMEN}/freiburg-079-corrected.log.gz"),
+            driven=_log_positions(f"{_CARMEN}/freiburg-079-corrected.log.gz"),
         ),
         RealMap(
             "aces", "UT Austin ACES building, map built from the corrected Radish log",
             (f"{_CARMEN}/aces-corrected.log.gz",), "slam", _log_map(f"{_CARMEN}/aces-corrected.log.gz"),
+            driven=_log_positions(f"{_CARMEN}/aces-corrected.log.gz"),
         ),
         RealMap(
             "csail", "MIT CSAIL building, map built from the corrected Radish log",
             (f"{_CARMEN}/csail-corrected.log.gz",), "slam", _log_map(f"{_CARMEN}/csail-corrected.log.gz"),
+            driven=_log_positions(f"{_CARMEN}/csail-corrected.log.gz"),
         ),
         RealMap(
             "houseexpo-0000", "HouseExpo house 0004d52d (4 rooms, 10 x 8 m; a SUNCG virtual house), outline",
@@ -699,10 +722,43 @@ class PreparedMap:
         }
 
 
+def _cached_positions(m: RealMap, data: Path, cache: Path) -> np.ndarray:
+    path = cache / m.name / "driven.npy"
+    if path.is_file():
+        try:
+            return np.load(path)
+        except (OSError, ValueError):
+            pass
+    xy = m.driven(data)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npy")
+    np.save(tmp, xy)
+    tmp.replace(path)
+    return xy
+
+
+def _near_driven(reachable: np.ndarray, geometry: GridGeometry, xy: np.ndarray) -> np.ndarray:
+    """The largest 8-connected part of ``reachable`` within :data:`DRIVEN_RADIUS` of the positions ``xy``."""
+    seen = np.zeros(reachable.shape, dtype=bool)
+    rc = geometry.world_to_cell(np.asarray(xy, dtype=np.float64).reshape(-1, 2))
+    rc = rc[geometry.contains(rc)]
+    seen[rc[:, 0], rc[:, 1]] = True
+    near = ndi.distance_transform_edt(~seen) * geometry.resolution <= DRIVEN_RADIUS
+    ok = reachable & near
+    lab, n = ndi.label(ok, structure=np.ones((3, 3), dtype=bool))
+    if n == 0:
+        return ok
+    sizes = np.bincount(lab.ravel(), minlength=n + 1)
+    sizes[0] = 0
+    return lab == int(np.argmax(sizes))
+
+
 def prepare_map(m: RealMap, cfg: RealMapsConfig, out: Path) -> PreparedMap:
     """Load (or build and cache) a map, find its reachable area and draw its tours."""
     grid, yml, cached = load_map(m, cfg.data(), out / "cache")
     reachable = reachable_free(grid, m.robot_radius + GOAL_MARGIN)
+    if m.driven is not None:
+        reachable = _near_driven(reachable, grid.geometry, _cached_positions(m, cfg.data(), out / "cache"))
     if reachable.sum() < cfg.goals + 1:
         raise ConfigError(f"map {m.name}: no free space where a robot of radius {m.robot_radius} m fits")
     sep = default_separation(reachable, grid.geometry)

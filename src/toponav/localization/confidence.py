@@ -5,8 +5,9 @@ on a wrong pose drives into walls. Every localizer therefore reports one of
 three states, from evidence it has anyway:
 
 - the **scan fit**: the share of the scan's end points that land within
-  ``fit_tolerance`` of an occupied cell of the map, seen from the estimate
-  (a right pose explains most beams; a wrong one few, whatever its weight);
+  ``fit_tolerance`` of an occupied cell of the map (or of unknown space, which
+  cannot contradict a beam), seen from the estimate (a right pose explains
+  most beams; a wrong one few, whatever its weight);
 - the **spread** of the belief: the major positional standard deviation
   [m] of the dominant particle cluster, and the share of the weight it
   holds;

@@ -258,6 +258,13 @@ class MonteCarloLocalizer:
         self.n_resamples = 0
         self.n_injected = 0
         self.monitor = ConfidenceMonitor(config.confidence)
+        # The fit counts a beam that ends at unknown space as explained: the map cannot say it is
+        # wrong (a SLAM map's unobserved space beyond a window, a doorway, the map's edge).
+        if grid.unknown.any():
+            solid = grid.with_data(np.where(grid.unknown, np.int8(100), grid.data))
+            self._fit_field = LikelihoodField(solid, max(2.0 * config.confidence.fit_tolerance, grid.resolution))
+        else:
+            self._fit_field = self.field
 
     # -- initialisation ----------------------------------------------------------
     def init_pose(
@@ -444,7 +451,7 @@ class MonteCarloLocalizer:
         # The posterior's dominant cluster (cached for estimate() until the next update).
         c = self._get_cluster()
         major = float(np.linalg.eigvalsh(c.cov[:2, :2])[-1])
-        fit = scan_fit(self.field, c.mean, endpoints_base, self.config.confidence.fit_tolerance)
+        fit = scan_fit(self._fit_field, c.mean, endpoints_base, self.config.confidence.fit_tolerance)
         ratio = self._w_fast / self._w_slow if self.config.recovery and self._w_slow > 0.0 else None
         self.monitor.update(fit, math.sqrt(max(major, 0.0)), c.weight, ratio)
 
