@@ -345,11 +345,54 @@ def localize_cmd(
     scan_topic: ScanTopic = None,
     odom_topic: OdomTopic = None,
     reference_topic: ReferenceTopic = None,
+    starts: Annotated[
+        int | None,
+        typer.Option(
+            help="With --global on a corrected log: K runs, each started with no pose at a seeded "
+            "random time in one of K equal parts of the log (lost-and-found figures)."
+        ),
+    ] = None,
+    start_times: Annotated[
+        str | None, typer.Option(help="With --starts: the start times T1,T2,... [s from the log's start] instead.")
+    ] = None,
+    kidnap: Annotated[
+        bool, typer.Option("--kidnap", help="With --starts: carry the belief >= 3 m away once, mid-run.")
+    ] = False,
+    duration: Annotated[float, typer.Option(help="With --starts: log time [s] of each run.")] = 120.0,
+    kidnap_after: Annotated[float, typer.Option(help="With --kidnap: when [s into the run] to kidnap.")] = 60.0,
 ) -> None:
-    """Run MCL over a log on a map; exit 1 when the run diverged (or, on a raw log, never converged)."""
+    """Run MCL over a log on a map; exit 1 when the run diverged (or, on a raw log, never converged).
+
+    With --starts, the lost-and-found runs instead (global starts, and kidnaps with --kidnap); exit 0.
+    """
     from toponav.core.fileio import atomic_write_text
     from toponav.localization.log_localize import LogLocalizeConfig, localize_log
 
+    if starts is None and (start_times is not None or kidnap):
+        raise ConfigError("--start-times and --kidnap: only with --starts K")
+    if starts is not None:
+        if starts < 1:
+            raise ConfigError(f"--starts: expected an integer >= 1, got {starts}")
+        if not global_init:
+            raise ConfigError("--starts: the runs start with no pose; add --global")
+        times = None if start_times is None else _floats(start_times, starts, "--start-times")
+        _lost_and_found(
+            log_path,
+            map_path,
+            json_out,
+            odom_noise,
+            particles,
+            plot,
+            seed,
+            poses,
+            max_scans,
+            starts,
+            times,
+            kidnap,
+            duration,
+            kidnap_after,
+        )
+        return
     noise = _floats(odom_noise, 2, "--odom-noise")
     start = None if init_pose is None else _floats(init_pose, 3, "--init-pose")
     n = particles if particles is not None else (20000 if global_init else 2000)
@@ -400,3 +443,136 @@ def localize_cmd(
         plot_localization(result, grid, plot, title=f"{log.name} on {map_path.name} ({mode}, {n} particles)")
         console.print(f"plot: {plot}")
     raise typer.Exit(1 if s["diverged"] else 0)
+
+
+def _lost_and_found(
+    log_path: Path,
+    map_path: Path,
+    json_out: Path,
+    odom_noise: str,
+    particles: int | None,
+    plot: Path | None,
+    seed: int,
+    poses: str,
+    max_scans: int | None,
+    starts: int,
+    times: tuple[float, ...] | None,
+    kidnap: bool,
+    duration: float,
+    kidnap_after: float,
+) -> None:
+    """``log localize --global --starts K [--start-times ...] [--kidnap]``."""
+    from dataclasses import replace
+
+    from toponav.core.fileio import atomic_write_text
+    from toponav.localization.log_relocalize import (
+        LOG_RELOCALIZE,
+        RelocalizeRunConfig,
+        indices_at,
+        log_clock,
+        relocalize_run,
+        start_indices,
+        summarize_runs,
+    )
+
+    noise = _floats(odom_noise, 2, "--odom-noise")
+    reloc = LOG_RELOCALIZE if particles is None else replace(LOG_RELOCALIZE, global_particles=particles)
+    if particles is not None and particles < 1:
+        raise ConfigError(f"--particles: expected an integer >= 1, got {particles}")
+    cfg = RelocalizeRunConfig(
+        odom_noise=noise, duration_s=duration, kidnap=kidnap, kidnap_after_s=kidnap_after, relocalize=reloc
+    )
+    if not map_path.exists():
+        raise MapFormatError(f"{map_path}: no such map file")
+    grid = load_map(map_path)
+    log = _read(log_path, poses, max_scans)
+    if log.reference is None or log.raw_odometry or not np.all(np.isfinite(log.reference)):
+        raise ConfigError("--starts: needs a corrected log (a reference pose at every scan) to score against")
+    clock, clock_kind = log_clock(log, cfg.nominal_speed)
+    idx = indices_at(clock, times) if times is not None else start_indices(clock, starts, seed, cfg.duration_s)
+    if clock_kind != "log":
+        console.print(f"[yellow]note:[/yellow] the log's time stamps do not increase; its clock is the {clock_kind}")
+    runs = []
+    with _progress() as progress:
+        total = 0
+        bar = progress.add_task(f"{log.name}: {len(idx)} runs", total=None)
+        for j, k in enumerate(idx):
+            base = total
+
+            def report(done: int, n: int, base: int = base, j_: int = j) -> None:
+                progress.update(bar, completed=base + done, description=f"{log.name}: run {j_ + 1}/{len(idx)}")
+
+            run = relocalize_run(log, grid, int(k), cfg, seed=seed, progress=report, clock=clock)
+            total += run.t.size
+            runs.append(run)
+    pooled = summarize_runs(runs, cfg)
+    pooled.update(
+        log=str(log_path),
+        map=str(map_path),
+        seed=int(seed),
+        clock=clock_kind,
+        start_scans=[int(k) for k in idx],
+        start_times_s=[float(clock[k]) for k in idx],
+    )
+    table = Table(title=f"{log.name} · {len(runs)} global starts{' + kidnap' if kidnap else ''}")
+    for col in ("start [s]", "found [s]", "err after [cm]", "wrong", "conf. wrong scans", "re-seeds"):
+        table.add_column(col, justify="right")
+    if kidnap:
+        for col in ("noticed", "recovered [s]"):
+            table.add_column(col, justify="right")
+    for run in runs:
+        s = run.summary
+        row = [
+            f"{s['start_time_s']:.1f}",
+            "-" if s["time_to_found_s"] is None else f"{s['time_to_found_s']:.1f}",
+            "-" if s["error_after_found_median_m"] is None else f"{100 * s['error_after_found_median_m']:.1f}",
+            "yes" if s["wrong_convergence"] else "no",
+            str(s["confidently_wrong_scans"]),
+            f"{s['reseeds_local']}+{s['reseeds_global']}",
+        ]
+        if kidnap:
+            row += [
+                "yes" if s["kidnap_noticed"] else "no",
+                "-" if s["time_to_recover_s"] is None else f"{s['time_to_recover_s']:.1f}",
+            ]
+        table.add_row(*row)
+    console.print(table)
+
+    def pct(v) -> str:
+        return "-" if v is None else f"{100 * v:.1f} %"
+
+    def sec(v) -> str:
+        return "-" if v is None else f"{v:.1f} s"
+
+    line = (
+        f"found {pct(pooled['found_rate'])} (within {cfg.deadline_s:g} s: {pct(pooled['found_in_time_rate'])}), "
+        f"median time to found {sec(pooled['median_time_to_found_s'])}, wrong convergences "
+        f"{pooled['wrong_convergences']}, confidently wrong {pct(pooled['confidently_wrong_share'])} of scans"
+    )
+    if kidnap:
+        line += (
+            f"; kidnaps recovered {pct(pooled['kidnap_recovered_rate'])} (within {cfg.deadline_s:g} s: "
+            f"{pct(pooled['kidnap_recovered_in_time_rate'])}), noticed within {cfg.notice_s:g} s "
+            f"{pct(pooled['kidnap_noticed_rate'])}"
+        )
+    console.print(line, highlight=False)
+    doc = _json_safe(
+        {
+            "summary": pooled,
+            "log_report": log.report.to_dict(),
+            "runs": [{"summary": r.summary, "events": r.events, "scans": r.records()} for r in runs],
+        }
+    )
+    atomic_write_text(json_out, json.dumps(doc, indent=1, allow_nan=False) + "\n")
+    console.print(f"results: {json_out}")
+    if plot is not None:
+        from toponav.viz.logs import plot_relocalize_run
+
+        pick = next((r for r in runs if r.kidnap_scan is not None), runs[0])
+        plot_relocalize_run(
+            pick,
+            plot,
+            title=f"{log.name}: global start at {pick.summary['start_time_s']:.0f} s"
+            + (", kidnap" if pick.kidnap_scan is not None else ""),
+        )
+        console.print(f"plot: {plot}")

@@ -137,3 +137,44 @@ def plot_localization(
     if title:
         fig.suptitle(title)
     save_figure(fig, path)
+
+
+def plot_relocalize_run(run, path: str | Path, title: str = "", found_m: float = 0.5, wrong_m: float = 1.0) -> None:
+    """Error and the filter's state over one lost-and-found run
+    (:func:`~toponav.localization.log_relocalize.relocalize_run`), with its re-seeds and the kidnap."""
+    from toponav.localization.log_relocalize import STATE_NAMES
+
+    t = np.asarray(run.t, dtype=np.float64)
+    fig, (ax_e, ax_s) = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True, gridspec_kw={"height_ratios": (3, 1)})
+    ax_e.semilogy(t, np.maximum(run.error_m, 1e-3), ".-", color="tab:blue", lw=0.8, ms=3, label="position error")
+    ax_e.axhline(found_m, color="tab:green", lw=0.8, ls="--", label=f"found ({found_m:g} m)")
+    ax_e.axhline(wrong_m, color="tab:red", lw=0.8, ls=":", label=f"wrong ({wrong_m:g} m)")
+    colors = {
+        "kidnap": "black",
+        "lost": "tab:red",
+        "reseed_local": "tab:orange",
+        "reseed_global": "tab:purple",
+        "localized": "tab:green",
+    }
+    seen = set()
+    for te, kind in run.events:
+        if kind in colors:
+            for ax in (ax_e, ax_s):
+                ax.axvline(
+                    te, color=colors[kind], lw=1.0 if kind == "kidnap" else 0.7, ls="-" if kind == "kidnap" else "--"
+                )
+            if kind not in seen:
+                ax_e.plot([], [], color=colors[kind], lw=1.0, label=kind.replace("_", " "))
+                seen.add(kind)
+    ax_e.set_ylabel("error [m]")
+    ax_e.legend(loc="upper right", fontsize=7, ncol=2)
+    ax_e.grid(True, which="both", alpha=0.3)
+    state_colors = np.array(["tab:green", "tab:orange", "tab:red"])
+    ax_s.scatter(t, run.state, c=state_colors[np.asarray(run.state, dtype=int)], s=8)
+    ax_s.set_yticks(range(len(STATE_NAMES)), STATE_NAMES)
+    ax_s.set_ylim(2.5, -0.5)
+    ax_s.set_xlabel("time from the start [s]")
+    ax_s.grid(True, alpha=0.3)
+    if title:
+        ax_e.set_title(title)
+    save_figure(fig, path)
