@@ -277,3 +277,34 @@ def test_rejects_bad_inputs():
         mcl.init_pose([1.0, 2.0], [0.1, 0.1, 0.1])
     with pytest.raises(ConfigError):
         mcl.init_pose([1.0, 2.0, 0.0], [0.1, 0.1, 0.1], scales=(0.0, 1.0))
+
+
+def test_the_filter_says_tracking_on_the_right_pose_and_not_on_a_wrong_one(drive):
+    """The scaled scan's fit at the estimate: a right pose explains the drawing, a pose in the other
+    room (its scans still coming from room A) does not, and the state says so within a few updates."""
+    world = two_rooms_corridor()
+    sk = Sketch(world, 1.25, 0.85)
+    d = drive(world, TOUR[:2], np.random.default_rng(3), step=0.05, odom_noise=0.02)
+    # No motion or scale noise: the wrong filter stays wrong (with it, the five degrees of freedom let
+    # the scan fit some of room B's walls, and the test would be about where it drifts to).
+    cfg = ScaleMCLConfig(particles=300, alphas=(0.0, 0.0, 0.0, 0.0), scale_sigma=0.0, init_scale_std=0.0)
+    good = ScaleMCL(sk.grid, cfg, np.random.default_rng(1), direction=PHI)
+    bad = ScaleMCL(sk.grid, cfg, np.random.default_rng(1), direction=PHI)
+    good.init_pose(sk.pose(d.truth[0]), [0.0, 0.0, 0.0], scales=(1.25, 0.85))
+    wrong = sk.pose(d.truth[0] + np.array([8.5, 1.0, 1.5]))  # in room B, turned
+    bad.init_pose(wrong, [0.0, 0.0, 0.0], scales=(1.25, 0.85), free_only=True)
+    assert good.state.value == "uncertain"  # no evidence yet
+    for odom, scan in zip(d.odom[:40], d.scans[:40]):
+        good.update(odom, scan)
+        bad.update(odom, scan)
+    assert good.state.value == "tracking" and good.monitor.median_fit() > 0.7
+    # Not "lost" (median fit below 0.25): with two free scales a wrong pose in a box room still
+    # explains about 0.4 of the beams, which is why the navigator does not re-localize on this alone.
+    assert bad.state.value != "tracking" and bad.monitor.median_fit() < 0.5
+    # A re-initialisation forgets the evidence; resize keeps the posterior.
+    bad.init_pose(wrong, [1.0, 1.0, 0.5], scales=(1.25, 0.85), particles=3000, scale_std=0.3, free_only=True)
+    assert bad.n_particles == 3000 and bad.state.value == "uncertain"
+    cells = sk.grid.geometry.world_to_cell(bad.particles[:, :2])
+    assert sk.grid.free[cells[:, 0], cells[:, 1]].all()
+    bad.resize(500)
+    assert bad.n_particles == 500

@@ -72,6 +72,7 @@ from toponav.core.errors import ConfigError
 from toponav.core.se2 import relative, transform_points, wrap_angle
 from toponav.core.types import LaserScan
 from toponav.localization._scale_mcl_kernels import scale_motion, scaled_field_loglik
+from toponav.localization.confidence import ConfidenceConfig, ConfidenceMonitor, LocalizerState
 from toponav.localization.resampling import systematic_resample
 from toponav.localization.sensor_models import scan_endpoints_base, subsample_beams
 from toponav.maps.distance import LikelihoodField
@@ -140,6 +141,11 @@ class ScaleMCLConfig:
         best particle's scales (the initial scales take three, from 1).
     virtual_max_beams
         Beams (evenly subsampled) raycast for a virtual measurement.
+    confidence
+        Thresholds of the filter's verdict on itself, :attr:`ScaleMCL.state`
+        (see :class:`~toponav.localization.confidence.ConfidenceConfig`): the
+        scan fit is that of the *scaled* scan at the estimate, the spread the
+        posterior's major positional standard deviation [sketch m].
     """
 
     particles: int = 2000
@@ -164,8 +170,16 @@ class ScaleMCLConfig:
     min_axis_beams: int = 5
     virtual_iterations: int = 1
     virtual_max_beams: int = 60
+    confidence: ConfidenceConfig = ConfidenceConfig()
 
     def __post_init__(self) -> None:
+        if isinstance(self.confidence, dict):
+            try:
+                object.__setattr__(self, "confidence", ConfidenceConfig(**self.confidence))
+            except TypeError as err:
+                raise ConfigError(f"confidence: {err}") from None
+        elif not isinstance(self.confidence, ConfidenceConfig):
+            raise ConfigError(f"confidence must be a mapping of ConfidenceConfig settings, got {self.confidence!r}")
         for name in ("particles", "max_beams", "min_axis_beams", "virtual_iterations", "virtual_max_beams"):
             v = getattr(self, name)
             if isinstance(v, bool) or int(v) != v or v < 1:
@@ -475,6 +489,7 @@ class ScaleMCL:
         self._virtual: tuple[float | None, float | None] = (None, None)
         self.n_updates = 0
         self.n_resamples = 0
+        self.monitor = ConfidenceMonitor(config.confidence)
 
     # -- initialisation ----------------------------------------------------------
     def initial_scales(self, pose, scan: LaserScan) -> tuple[float, float]:
@@ -488,6 +503,10 @@ class ScaleMCL:
         std,
         scan: LaserScan | None = None,
         scales: tuple[float, float] | None = None,
+        *,
+        scale_std: float | None = None,
+        particles: int | None = None,
+        free_only: bool = False,
     ) -> tuple[float, float]:
         """Gaussian initialisation around ``pose`` with scales around ``(a0, b0)``.
 
@@ -502,6 +521,13 @@ class ScaleMCL:
             (1 on an axis without enough beams) unless ``scales`` is given.
         scales
             Initial ``(a0, b0)``; default from ``scan``, else ``(1, 1)``.
+        scale_std
+            Relative spread of the scales (default ``init_scale_std``): a
+            re-localization spreads them wider.
+        particles
+            Number of particles from now on (default: the configured number).
+        free_only
+            Draw again (up to 20 times) the poses that fall off the sketch's free cells.
 
         Returns
         -------
@@ -525,13 +551,22 @@ class ScaleMCL:
             a0, b0 = 1.0, 1.0
         a0 = min(max(a0, cfg.min_scale), cfg.max_scale)
         b0 = min(max(b0, cfg.min_scale), cfg.max_scale)
-        n = cfg.particles
+        n = cfg.particles if particles is None else int(particles)
+        if n < 1:
+            raise ConfigError(f"init_pose needs at least one particle, got {particles!r}")
         p = np.empty((n, 5), dtype=np.float64)
         p[:, :3] = mean + sd * self.rng.standard_normal((n, 3))
+        if free_only:
+            for _ in range(20):
+                bad = ~self._on_free(p[:, :2])
+                if not bad.any():
+                    break
+                p[bad, :3] = mean + sd * self.rng.standard_normal((int(bad.sum()), 3))
         p[:, 2] = wrap_angle(p[:, 2])
         p[:, 3:] = (a0, b0)
-        if cfg.init_scale_std > 0.0:
-            p[:, 3:] *= self._gamma(cfg.init_scale_std, n)
+        s_std = cfg.init_scale_std if scale_std is None else float(scale_std)
+        if s_std > 0.0:
+            p[:, 3:] *= self._gamma(s_std, n)
         np.clip(p[:, 3:], cfg.min_scale, cfg.max_scale, out=p[:, 3:])
         self._particles = p
         self._weights = np.full(n, 1.0 / n)
@@ -540,7 +575,32 @@ class ScaleMCL:
         self._force_update = True
         self._virtual = (None, None)
         self._odom_ref = None if self._odom_last is None else self._odom_last.copy()
+        self.monitor.reset()
         return a0, b0
+
+    @property
+    def n_particles(self) -> int:
+        return int(self._particles.shape[0])
+
+    def resize(self, particles: int) -> None:
+        """Resample the posterior to ``particles`` (after a re-localization with many)."""
+        n = int(particles)
+        if n < 1:
+            raise ConfigError(f"resize needs at least one particle, got {particles!r}")
+        w = self._weights / self._weights.sum()
+        idx = self.rng.choice(self._particles.shape[0], size=n, p=w)
+        self._particles = self._particles[idx].copy()
+        self._weights = np.full(n, 1.0 / n)
+        self._set_posterior()
+
+    def _on_free(self, xy: np.ndarray) -> np.ndarray:
+        """``(N,)`` whether sketch points ``(N, 2)`` lie on free cells of the drawing."""
+        g = self.grid.geometry
+        rc = g.world_to_cell(xy)
+        inside = g.contains(rc)
+        out = np.zeros(len(xy), dtype=bool)
+        out[inside] = self.grid.free[rc[inside, 0], rc[inside, 1]]
+        return out
 
     def _gamma(self, sigma, n: int) -> np.ndarray:
         """``(n, 2)`` Gamma draws with mean 1 and standard deviation ``sigma`` (one, or one per axis)."""
@@ -687,6 +747,7 @@ class ScaleMCL:
         self._weights = w / w.sum()
         self._set_posterior()
         self.n_updates += 1
+        self._judge(ends)
         if self.n_eff < cfg.resample_ess_ratio * self._particles.shape[0]:
             idx = systematic_resample(self._weights, self.rng)
             self._particles = self._particles[idx]
@@ -694,6 +755,20 @@ class ScaleMCL:
             self._weights = np.full(n, 1.0 / n)
             self.n_resamples += 1
         return True
+
+    def _judge(self, endpoints_base: np.ndarray) -> None:
+        """Feed the monitor: the fit of the scaled scan at the posterior mean, and its spread."""
+        mean, std = self._stats()
+        pts = scale_scan(endpoints_base, mean[:3], mean[3], mean[4], self.direction)
+        d = self.field.distance_at(pts)
+        fit = float(np.count_nonzero(d <= self.config.confidence.fit_tolerance) / max(len(d), 1))
+        self.monitor.update(fit, float(np.hypot(std[0], std[1])))
+
+    @property
+    def state(self) -> LocalizerState:
+        """``tracking``, ``uncertain`` or ``lost``: the filter's verdict after its last
+        measurement update (see :mod:`toponav.localization.confidence`); ``uncertain`` until one."""
+        return self.monitor.state
 
     def _set_posterior(self) -> None:
         # Arrays are replaced, never written in place, so these stay valid.
