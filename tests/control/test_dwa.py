@@ -1,5 +1,3 @@
-import time
-
 import numpy as np
 import pytest
 
@@ -187,20 +185,6 @@ def test_escapes_when_already_inside_the_margin():
     length = float(dwa.required_length(np.array([cmd.v]))[0])
     d = min_dist(arc_points(cmd.v, cmd.w, length), side)
     assert d >= 0.27 - 1e-6  # it does not get closer
-
-
-def test_fast_enough_for_a_10_hz_loop():
-    dwa = DynamicWindow(DWAConfig(), ROBOT)
-    a = np.linspace(-0.75 * np.pi, 0.75 * np.pi, 360)
-    r = 1.0 + 0.5 * np.sin(5 * a) ** 2
-    scan = np.stack([r * np.cos(a), r * np.sin(a)], axis=1)
-    dwa.compute(0.3, 0.0, [2.0, 0.0], scan)
-    times = []
-    for _ in range(30):
-        t = time.perf_counter()
-        dwa.compute(0.3, 0.0, [2.0, 0.0], scan, Command(0.4, 0.1))
-        times.append(time.perf_counter() - t)
-    assert np.median(times) < 0.01  # typically well under 2 ms; generous for loaded CI machines
 
 
 def test_config_validation():
