@@ -78,3 +78,18 @@ def test_mcl_says_tracking_then_lost_when_kidnapped():
         mcl.update(odom, scan_at(g, pose))
         states.append(mcl.state)
     assert LocalizerState.LOST in states[:5], states
+
+
+def test_transform_belief_moves_the_cloud_and_keeps_weights():
+    g = room()
+    mcl = MonteCarloLocalizer(g, MCLConfig(particles=200), np.random.default_rng(1))
+    mcl.init_pose([2.0, 2.0, 0.0], [0.1, 0.1, 0.05])
+    before, w = mcl.particles.copy(), mcl.weights.copy()
+    mcl.transform_belief([3.0, 1.0, np.pi / 2])
+    after = mcl.particles
+    # A pure rotation by pi/2 then a shift: (x, y) -> (3 - y, 1 + x).
+    np.testing.assert_allclose(after[:, 0], 3.0 - before[:, 1])
+    np.testing.assert_allclose(after[:, 1], 1.0 + before[:, 0])
+    np.testing.assert_array_equal(mcl.weights, w)
+    with pytest.raises(ConfigError):
+        mcl.transform_belief([np.nan, 0.0, 0.0])

@@ -41,7 +41,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from toponav.core.errors import ConfigError
-from toponav.core.se2 import compose, inverse, wrap_angle
+from toponav.core.se2 import compose, inverse
 from toponav.localization.confidence import ConfidenceConfig, LocalizerState
 from toponav.localization.log_localize import GLOBAL_TEMPERATURE, default_mcl_config, noisy_odometry
 from toponav.localization.mcl import MonteCarloLocalizer
@@ -291,15 +291,9 @@ class RelocalizeRun:
 
 def transform_belief(mcl: MonteCarloLocalizer, T) -> None:
     """Move every particle of ``mcl`` by the rigid transform ``T`` ``(3,)`` (map frame), keeping
-    weights, confidence memory and recovery averages: the kidnap of the belief.
-
-    The filter has no public way to do this; it writes the particle set as
-    ``MonteCarloLocalizer._reset`` would, without the reset.
-    """
-    P = compose(np.asarray(T, dtype=np.float64), np.asarray(mcl.particles))
-    P[:, 2] = wrap_angle(P[:, 2])
-    mcl._particles = P  # noqa: SLF001 - no public setter (see docs/localization.md)
-    mcl._set_posterior()  # noqa: SLF001
+    weights, confidence memory and recovery averages: the kidnap of the belief
+    (:meth:`~toponav.localization.mcl.MonteCarloLocalizer.transform_belief`)."""
+    mcl.transform_belief(T)
 
 
 def kidnap_target(

@@ -316,6 +316,18 @@ class MonteCarloLocalizer:
             raise ConfigError(f"particles must be >= 1, got {particles!r}")
         self._reset(self._random_poses(n))
 
+    def transform_belief(self, T_new_old) -> None:
+        """Move every particle by the rigid transform ``T_new_old`` ``(3,)`` (map frame), keeping
+        the weights, the confidence memory and the recovery averages: the belief is carried away
+        as a whole (a kidnap of the filter, for testing that it notices)."""
+        T = np.asarray(T_new_old, dtype=np.float64).reshape(-1)
+        if T.shape != (3,) or not np.all(np.isfinite(T)):
+            raise ConfigError(f"transform_belief needs a finite (3,) transform, got {T_new_old!r}")
+        p = compose(T, self._particles)
+        p[:, 2] = wrap_angle(p[:, 2])
+        self._particles = p
+        self._set_posterior()
+
     @property
     def n_particles(self) -> int:
         """The current number of particles."""
