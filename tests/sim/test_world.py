@@ -69,7 +69,25 @@ def test_cell_clearance_matches_pointwise_clearance_and_free_space(make_box):
     assert cc.shape == grid.shape
     rc = np.array([[10, 10], [20, 30], [1, 1], [0, 0]])
     centres = grid.geometry.cell_to_world(rc)
-    np.testing.assert_allclose(cc[rc[:, 0], rc[:, 1]], w.clearance(centres), atol=1e-12)
+    # The grid-wide field is the corner bound; pointwise clearance is exact near walls.
+    exact = w.clearance(centres)
+    assert np.all(cc[rc[:, 0], rc[:, 1]] <= exact + 1e-12)
+    assert np.all(exact - cc[rc[:, 0], rc[:, 1]] <= grid.resolution * math.sqrt(2.0) + 1e-12)
     fs = w.free_space(0.25)
     assert fs[20, 30] and not fs[2, 2]
     assert not np.any(fs & grid.blocked)
+
+
+def test_clearance_is_exact_beside_a_wall_corner_on_a_coarse_map():
+    """On a 0.1 m map the corner bound alone read 9 cm too little near a block's corner, and the
+    simulator flagged a collision the disc did not make; near walls the distance is now exact."""
+    from toponav.maps.grid import OccupancyGrid
+
+    occ = np.zeros((40, 40), dtype=bool)
+    occ[10:15, 10:15] = True  # a 0.5 m block, its north-east corner at (1.5, 1.5)
+    w = World(OccupancyGrid.from_masks(occ, 0.1, (0.0, 0.0, 0.0)))
+    for p in ([1.73, 1.81], [1.55, 1.62], [1.62, 1.3], [1.9, 2.0]):
+        p = np.asarray(p)
+        d = np.hypot(max(p[0] - 1.5, 0.0), max(p[1] - 1.5, 0.0)) if p[1] > 1.5 else p[0] - 1.5
+        assert w.clearance(p) == pytest.approx(d, abs=1e-9)
+    assert w.clearance_xy(1.2, 1.2) == 0.0  # inside the block

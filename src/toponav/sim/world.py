@@ -21,13 +21,13 @@ class World:
 
     The field holds, for each cell corner, the exact Euclidean distance [m] to
     the nearest solid cell (a closed square of side ``resolution``).
-    :meth:`clearance` returns ``max_k(V_k - |p - corner_k|)`` over the four
+    :meth:`clearance` starts from ``max_k(V_k - |p - corner_k|)`` over the four
     corners of the cell holding ``p``. Because distance is 1-Lipschitz this is
     never above the true distance from ``p`` to solid space; it is exact at
     the corners and below the truth by at most one cell diagonal
-    (``resolution * sqrt(2)``), by about a fifth of a cell beside a straight
-    wall. Collision checks are therefore conservative by at most that much
-    and never let a disc overlap a solid cell.
+    (``resolution * sqrt(2)``). Where it is below 0.75 m it is replaced by the
+    exact distance to the solid squares nearby, so collision checks are exact
+    for any disc up to that radius and never let a disc overlap a solid cell.
 
     Parameters
     ----------
@@ -62,7 +62,7 @@ class World:
         return self._vdist
 
     def clearance(self, xy) -> float | np.ndarray:
-        """Lower bound on the distance [m] from world points to solid space.
+        """Distance [m] from world points to solid space (exact below 0.75 m, a lower bound beyond).
 
         Parameters
         ----------
@@ -76,23 +76,23 @@ class World:
         p = np.asarray(xy, dtype=np.float64)
         if p.shape == (2,):
             return K.clearance_at(
-                self._vdist, self.resolution, self._ox, self._oy, self._c, self._s, float(p[0]), float(p[1])
+                self._vdist, self.solid, self.resolution, self._ox, self._oy, self._c, self._s, float(p[0]), float(p[1])
             )
         if p.ndim != 2 or p.shape[1] != 2:
             raise ValueError(f"expected a point (2,) or points (N, 2), got shape {p.shape}")
         return K.clearance_many(
-            self._vdist, self.resolution, self._ox, self._oy, self._c, self._s, np.ascontiguousarray(p)
+            self._vdist, self.solid, self.resolution, self._ox, self._oy, self._c, self._s, np.ascontiguousarray(p)
         )
 
     def clearance_xy(self, x: float, y: float) -> float:
         """:meth:`clearance` of one point given as two floats (no array overhead)."""
-        return K.clearance_at(self._vdist, self.resolution, self._ox, self._oy, self._c, self._s, x, y)
+        return K.clearance_at(self._vdist, self.solid, self.resolution, self._ox, self._oy, self._c, self._s, x, y)
 
     def collides(self, xy, radius: float) -> bool | np.ndarray:
         """Whether a disc of ``radius`` [m] centred at ``xy`` may touch solid space.
 
         ``xy`` is ``(2,)`` (returns bool) or ``(N, 2)`` (returns ``(N,)`` bool).
-        Conservative by at most one cell diagonal; see the class docstring.
+        Exact for radii up to 0.75 m; see the class docstring.
         """
         c = self.clearance(xy)
         if isinstance(c, np.ndarray):
@@ -106,6 +106,7 @@ class World:
         """
         return K.arc_clear(
             self._vdist,
+            self.solid,
             self.resolution,
             self._ox,
             self._oy,
