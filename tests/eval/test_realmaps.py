@@ -277,3 +277,11 @@ def test_goals_of_a_log_map_stay_near_where_the_robot_drove():
     d = np.min(np.hypot(xy[:, None, 0] - path[None, :, 0], xy[:, None, 1] - path[None, :, 1]), axis=1)
     assert near.any() and d.max() <= DRIVEN_RADIUS + 0.1
     assert not near[:, 150:].any()  # x > 15 m: seen, never driven
+
+
+def test_percentages_never_round_a_failure_away():
+    from toponav.eval.realmaps import _pct
+
+    assert _pct(305 / 306) == "99.7 %"
+    assert _pct(1.0) == "100 %" and _pct(0.0) == "0 %" and _pct(0.5) == "50 %"
+    assert _pct(1 / 400) == "0.2 %" and _pct(None) == "–"

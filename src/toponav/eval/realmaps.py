@@ -1132,7 +1132,13 @@ def overall(records: Sequence[dict]) -> dict:
 
 
 def _pct(v: float | None) -> str:
-    return "–" if v is None else f"{100 * v:.0f} %"
+    """A share as a percentage; one decimal where rounding would show 0 % or 100 % for less."""
+    if v is None:
+        return "–"
+    p = 100.0 * v
+    if round(p) in (0, 100) and p not in (0.0, 100.0):
+        return f"{p:.1f} %"
+    return f"{p:.0f} %"
 
 
 def _after(rate: float | None, n: int) -> str:
