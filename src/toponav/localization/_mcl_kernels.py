@@ -212,3 +212,22 @@ def cluster_stats(particles, weights, seed, radius, angle, max_steps, mean, cov)
     mean[1] = my
     mean[2] = _wrap(mt)
     return total
+
+
+@njit(cache=True)
+def on_cells(particles, mask, ox, oy, oyaw, inv_res):
+    """``(N,)`` bool: whether each particle ``(N, 3)`` stands on a True cell of ``mask`` ``(rows, cols)``
+    (a grid with origin ``(ox, oy, oyaw)`` and ``inv_res`` cells per metre); off the grid: False."""
+    n = particles.shape[0]
+    rows, cols = mask.shape
+    co = math.cos(oyaw)
+    so = math.sin(oyaw)
+    out = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        dx = particles[i, 0] - ox
+        dy = particles[i, 1] - oy
+        gx = (co * dx + so * dy) * inv_res
+        gy = (-so * dx + co * dy) * inv_res
+        if gx >= 0.0 and gy >= 0.0 and gx < cols and gy < rows:
+            out[i] = mask[int(gy), int(gx)]
+    return out

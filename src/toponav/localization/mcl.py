@@ -46,7 +46,7 @@ from scipy import ndimage
 from toponav.core.errors import ConfigError, UnknownName
 from toponav.core.se2 import compose, relative, wrap_angle
 from toponav.core.types import LaserScan
-from toponav.localization._mcl_kernels import cluster_stats
+from toponav.localization._mcl_kernels import cluster_stats, on_cells
 from toponav.localization.confidence import ConfidenceConfig, ConfidenceMonitor, LocalizerState, scan_fit
 from toponav.localization.motion import sample_motion_model_odometry
 from toponav.localization.resampling import systematic_resample
@@ -258,6 +258,7 @@ class MonteCarloLocalizer:
         self.n_resamples = 0
         self.n_injected = 0
         self.monitor = ConfidenceMonitor(config.confidence)
+        self._occupied = np.ascontiguousarray(grid.occupied)
         # The fit counts a beam that ends at unknown space as explained: the map cannot say it is
         # wrong (a SLAM map's unobserved space beyond a window, a doorway, the map's edge).
         if grid.unknown.any():
@@ -452,12 +453,10 @@ class MonteCarloLocalizer:
         return True
 
     def _in_obstacle(self, particles: np.ndarray) -> np.ndarray:
-        cells = self.grid.geometry.world_to_cell(particles[:, :2])
-        inside = self.grid.geometry.contains(cells)
-        out = np.zeros(len(particles), dtype=bool)
-        rc = cells[inside]
-        out[inside] = self.grid.occupied[rc[:, 0], rc[:, 1]]
-        return out
+        geo = self.grid.geometry
+        ox, oy, oyaw = geo.origin
+        return on_cells(np.ascontiguousarray(particles, dtype=np.float64), self._occupied, ox, oy, oyaw,
+                        1.0 / geo.resolution)  # fmt: skip
 
     def _judge(self, endpoints_base: np.ndarray) -> None:
         # The posterior's dominant cluster (cached for estimate() until the next update).
