@@ -122,3 +122,43 @@ def test_recovery_config_is_validated():
         TopometricConfig(lost_matches=0)
     with pytest.raises(ConfigError, match="local_map"):
         TopometricConfig(local_map={"inflation": -1.0})
+
+
+def test_a_robot_against_a_post_with_the_goal_behind_it_goes_round():
+    """nav2-tb3-sandbox tour 0: the robot stood with a pillar 2 cm off its front-left and its goal
+    1.3 m ahead behind it. The final approach headed straight for the goal and never consulted the
+    detour, and the detour's carrot (1.5 m along its path) cut the corner round the pillar: the
+    dynamic window, with only turns admissible, turned toward it for 20 s (``stuck``), and the next
+    task's recovery, starting from there, the same."""
+    from toponav.sim.simulator import Simulator
+    from toponav.sim.world import World
+
+    res, n = 0.05, 120
+    occ = np.zeros((n, n), dtype=bool)  # a 6 x 6 m room; the plan lacks the post
+    occ[:2, :] = occ[-2:, :] = occ[:, :2] = occ[:, -2:] = True
+    plan = OccupancyGrid.from_masks(occ.copy(), res)
+    yy, xx = (np.mgrid[0:n, 0:n] + 0.5) * res
+    occ[np.hypot(xx - 3.0, yy - 3.0) <= 0.2] = True
+    robot = RobotSpec()
+    a = np.pi + np.radians(55.0)  # the post's bearing from the robot: 55 deg to its left
+    start = np.array([3.0 - 0.47 * np.cos(a), 3.0 - 0.47 * np.sin(a), np.pi])
+    goal = start[:2] + 1.3 * np.array([np.cos(np.pi + 0.1), np.sin(np.pi + 0.1)])
+    sim = Simulator(World(OccupancyGrid.from_masks(occ, res)), robot, start, np.random.default_rng(0))
+    nav = make_navigator("topometric", robot, {}, np.random.default_rng(1))
+    places = {"a": start[:2].copy(), "b": goal}
+    nav.reset(Prior(kind="floorplan", grid=plan, places=places), StartHint(pose=start.copy()), Goal(goal, "b"))
+    for _ in range(250):  # 25 s
+        sim.step(nav.step(sim.observe()))
+        if np.hypot(*(sim.truth[:2] - goal)) < 0.3 or nav.status.state is not NavState.RUNNING:
+            break
+    assert np.hypot(*(sim.truth[:2] - goal)) < 0.3 and sim.collision_count == 0
+
+
+def test_a_line_leading_away_from_the_wall_the_robot_stands_against_is_reachable():
+    nav, _, _ = _corridor_nav({})
+    post = np.array([[0.24, 0.0], [0.25, 0.03], [0.25, -0.03]])  # 1 cm inside the margin, dead ahead
+    assert not nav._reachable(np.array([1.0, 0.0]), post, leave=True)  # into it
+    assert not nav._reachable(np.array([np.cos(1.0), np.sin(1.0)]), post, leave=True)  # past it, 57 deg off
+    assert nav._reachable(np.array([-1.0, 0.3]), post, leave=True)  # away from it
+    assert nav._reachable(np.array([0.0, 1.0]), post, leave=True)  # beside it, no closer
+    assert not nav._reachable(np.array([-1.0, 0.3]), post)  # the exits' strict test

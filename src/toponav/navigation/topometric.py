@@ -613,9 +613,23 @@ class TopometricNavigator(Navigator):
         """The local way-point in the map frame: the best exit, the next guide point, or the goal."""
         cfg = self.config
         assert self._path is not None and self._goal is not None
-        if d_goal <= cfg.final_approach or obs.scan is None:
+        goal_xy = np.asarray(self._goal.position, dtype=np.float64)[:2]
+        if obs.scan is None:
             self._guide_steps += 1
-            return np.asarray(self._goal.position, dtype=np.float64)[:2] if d_goal <= cfg.final_approach else guide[:2]
+            return goal_xy if d_goal <= cfg.final_approach else guide[:2]
+        detour = None
+        if d_goal <= cfg.final_approach:
+            # Straight for the goal, unless the scan shows the way there blocked (a post, a wall
+            # corner) and a detour is under way: heading into it, the robot stood there for good.
+            goal_base = transform_points(inverse(est), goal_xy[None, :])[0]
+            if self._reachable(goal_base, obs.scan.points_base(), leave=True):
+                self._guide_steps += 1
+                return goal_xy
+            detour = self._detour_target(obs, est)
+            if detour is None:
+                self._guide_steps += 1
+                return goal_xy
+            return detour
         detour = self._detour_target(obs, est)
         if detour is not None:
             return detour
@@ -702,11 +716,40 @@ class TopometricNavigator(Navigator):
         if len(rest) < 2 or float(np.hypot(*np.diff(rest, axis=0).T).sum()) < 0.4:
             self._end_detour()  # there: the ordinary targets take over
             return None
-        c = carrot(rest, cfg.detour_carrot)
-        return transform_points(self._T_map_odom, c[None, :])[0]
+        return transform_points(self._T_map_odom, self._visible_carrot(rest, obs, est)[None, :])[0]
 
-    def _reachable(self, p: np.ndarray, obstacles: np.ndarray) -> bool:
-        """Whether the straight line from the robot to ``p`` (base frame) keeps clear of the scan points."""
+    def _visible_carrot(self, rest: np.ndarray, obs: Observation, est: np.ndarray) -> np.ndarray:
+        """The farthest point of the detour path ``rest`` (odometry frame), up to ``detour_carrot`` [m]
+        along it, that the robot reaches in a straight line clear of the scan (see :meth:`_reachable`).
+
+        The path keeps ``local_map.inflation`` off what it passes, but the straight line to a point
+        1.5 m along it cuts the corners: round a post or a wall end beside the robot that line ran
+        into it, and the robot, turned toward it with no forward arc admissible, stood there.
+        """
+        cfg = self.config
+        far = carrot(rest, cfg.detour_carrot)
+        if obs.scan is None:
+            return far
+        obstacles = obs.scan.points_base()
+        T_base_odom = inverse(relative(self._T_map_odom, est))  # odometry frame -> base_link
+        s_all = np.arange(cfg.detour_carrot, 0.25, -0.1)
+        pts = np.array([carrot(rest, s) for s in s_all])
+        base = transform_points(T_base_odom, pts)
+        for p, q in zip(pts, base, strict=True):
+            if self._reachable(q, obstacles, leave=True):
+                return p
+        return pts[-1]
+
+    def _reachable(self, p: np.ndarray, obstacles: np.ndarray, leave: bool = False) -> bool:
+        """Whether the straight line from the robot to ``p`` (base frame) keeps clear of the scan points.
+
+        Clear is the robot radius plus the dynamic window's safety margin. With ``leave`` (the detour's
+        carrot, the final approach), a point already nearer than that (the robot stands against it)
+        blocks only a line that comes 2 cm closer still, as the dynamic window judges its arcs: else
+        every line counted as blocked by the wall the robot stood against, the one that leads away
+        from it too. (The exits keep the strict test: with ``leave`` there too, houseexpo-1451 tour 0
+        fell from 5 to 1 of 6 tasks.)
+        """
         if len(obstacles) == 0:
             return True
         L2 = float(p @ p)
@@ -714,7 +757,11 @@ class TopometricNavigator(Navigator):
             return True
         t = np.clip(obstacles @ p / L2, 0.0, 1.0)
         d = np.hypot(*(obstacles - t[:, None] * p[None, :]).T)
-        return bool(d.min() >= self.robot.radius + self.config.dwa.safety_margin)
+        d0 = np.hypot(*obstacles.T)
+        limit = self.robot.radius + self.config.dwa.safety_margin
+        if leave:
+            limit = np.minimum(limit, d0 - 0.02)
+        return bool(np.all(d >= limit))
 
     def _unstick(self, cmd: Command, target: np.ndarray) -> Command:
         """Leave a standstill of the dynamic window's scoring (a tight door, a target behind a
