@@ -83,7 +83,10 @@ def _scan(caster: Raycaster, pose, rng, max_range: float = 8.0) -> LaserScan:
 
 
 def test_gamma_noise_keeps_the_mean_scale():
-    cfg = ScaleMCLConfig(particles=20000, scale_sigma=0.05, alphas=(0, 0, 0, 0), init_scale_std=0.0)
+    # No scan has measured an axis yet: the full noise only with unobserved_scale_noise = 1.
+    cfg = ScaleMCLConfig(
+        particles=20000, scale_sigma=0.05, unobserved_scale_noise=1.0, alphas=(0, 0, 0, 0), init_scale_std=0.0
+    )
     grid = one_room()
     mcl = ScaleMCL(grid, cfg, np.random.default_rng(0), direction=PHI)
     mcl.init_pose([3.0, 2.0, 0.0], [0.0, 0.0, 0.0], scales=(1.2, 0.9))
@@ -169,6 +172,37 @@ def test_virtual_scales_skip_an_axis_without_walls_across_it():
     a, b = virtual_scales(Raycaster(sk.grid, sk.grid.occupied), sk.pose([20.0, 1.5, 0.0]), scan, 0.0)
     assert a is None
     assert b is not None and abs(b / 0.9 - 1.0) < 0.03
+
+
+def test_an_unobserved_scale_holds_its_last_observed_value_along_a_corridor(drive):
+    """A 30 m corridor drawn 1.3 times too long: the end wall measures ``a`` at the start, then
+    nothing does for 20 m (the far end stays out of the 8 m range). With the scale noise of an
+    observed axis there (``unobserved_scale_noise=1``), the particles' ``a`` does a neutral random
+    walk that resampling turns into a walk of the estimate, downwards on average (a Gamma step's
+    median is below 1): 0.68-0.84 of its last measured value after 20 m on seeds 0-5. Held
+    (the default 0.1), it ends within 3 %."""
+    occ = np.zeros((int(2.4 / RES), int(30.0 / RES)), dtype=bool)
+    _fill(occ, 0, 30, 0, 0.15)
+    _fill(occ, 0, 30, 2.25, 2.4)
+    _fill(occ, 0, 0.15, 0, 2.4)
+    _fill(occ, 29.85, 30, 0, 2.4)
+    world = OccupancyGrid.from_masks(occ, RES)
+    sk = Sketch(world, 1.3, 0.9, phi=0.0)
+    for seed in range(3):
+        d = drive(world, [(1.0, 1.2), (21.0, 1.2)], np.random.default_rng(seed), step=0.05, odom_noise=0.02)
+        mcl = ScaleMCL(sk.grid, ScaleMCLConfig(particles=1000), np.random.default_rng(seed + 100), direction=0.0)
+        mcl.init_pose(sk.pose(d.truth[0]), [0.05, 0.05, 0.02], scan=d.scans[0])
+        last_seen, unobserved = None, 0
+        for odom, scan in zip(d.odom, d.scans):
+            mcl.update(odom, scan)
+            if mcl.virtual_measurement()[0] is None:
+                unobserved += 1
+                if last_seen is None:
+                    last_seen = float(mcl.estimate()[3])
+        assert last_seen is not None and abs(last_seen / 1.3 - 1.0) < 0.1
+        assert unobserved > 0.75 * len(d.scans)  # the end wall is out of range for most of the drive
+        a = float(mcl.estimate()[3])
+        assert abs(a / last_seen - 1.0) < 0.1, f"seed {seed}: a went from {last_seen:.3f} to {a:.3f}"
 
 
 TOUR = [(1.5, 1.5), (3.5, 3.0), (9.0, 3.0), (10.5, 4.6)]

@@ -54,6 +54,15 @@ spread per metre where nothing measures a scale). ``laplace_scale = 0.1``:
 on exactly affine sketches the virtual measurements are within 0.5 % of
 the truth, and on a sketch with a different scale per room the Laplace
 term cuts the median error of ``a`` from 4.4 % (field term alone) to 1.3 %.
+``unobserved_scale_noise = 0.1``: where no virtual measurement sees an axis
+(a corridor without a facing wall in range) the field term is nearly flat
+along it, and with the full noise the particles' scale does a neutral random
+walk that resampling turns into a walk of the estimate (downwards on
+average: a Gamma step of mean 1 has its median below 1). Along 20 m of a
+synthetic corridor (6 seeds) ``a`` ended at 0.68-0.84 of its last measured
+value at 1.0 (the paper's single noise), 0.88-1.02 at 0.3, 0.97-1.02 at 0.1;
+on the real-map sketches it fell to ``min_scale`` (docs/sketches.md).
+The noise is back to ``scale_sigma`` as soon as the axis is measured again.
 
 Resampling is systematic, when the effective sample size drops below
 ``resample_ess_ratio * N``. As in :class:`~toponav.localization.mcl.MonteCarloLocalizer`
@@ -114,7 +123,8 @@ class ScaleMCLConfig:
     unobserved_scale_noise
         Factor on ``scale_sigma`` for an axis the last virtual measurement could
         not see (e.g. along a corridor with no facing wall in range): there
-        nothing can correct a drifting scale, so it is held nearly still.
+        nothing can correct a drifting scale, so it is held nearly still
+        (0.1; 1 is the paper's one noise for both cases, see the module docstring).
     laplace_scale
         ``(lambda, nu)``: scale parameters of the Laplace terms on ``a`` and ``b``.
     temperature
@@ -156,7 +166,7 @@ class ScaleMCLConfig:
     max_dist: float = 2.0
     alphas: tuple[float, float, float, float] = (0.1, 0.05, 0.1, 0.05)
     scale_sigma: float = 0.03
-    unobserved_scale_noise: float = 1.0
+    unobserved_scale_noise: float = 0.1
     laplace_scale: tuple[float, float] = (0.1, 0.1)
     temperature: float = 0.2
     min_scale: float = 0.4

@@ -94,7 +94,7 @@ class SketchConfig:
     sigma_hit: float = 0.2
     alphas: tuple[float, float, float, float] = (0.1, 0.05, 0.1, 0.05)
     scale_sigma: float = 0.03
-    unobserved_scale_noise: float = 1.0
+    unobserved_scale_noise: float = 0.1
     laplace_scale: tuple[float, float] = (0.1, 0.1)
     temperature: float = 0.2
     rho: float = 3.0
