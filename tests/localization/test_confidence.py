@@ -93,3 +93,19 @@ def test_transform_belief_moves_the_cloud_and_keeps_weights():
     np.testing.assert_array_equal(mcl.weights, w)
     with pytest.raises(ConfigError):
         mcl.transform_belief([np.nan, 0.0, 0.0])
+
+
+def test_self_check_off_leaves_the_state_uncertain_and_the_weights_alone():
+    g = room()
+    pose = np.array([2.0, 2.0, 0.0])
+    states = {}
+    for check in (True, False):
+        mcl = MonteCarloLocalizer(g, MCLConfig(particles=300, self_check=check), np.random.default_rng(3))
+        mcl.init_pose(pose, [0.1, 0.1, 0.05])
+        odom = np.zeros(3)
+        for _ in range(6):
+            odom = odom + [0.3, 0.0, 0.0]
+            mcl.update(odom, scan_at(g, pose + odom))
+        states[check] = mcl.state
+    assert states[True] is LocalizerState.TRACKING
+    assert states[False] is LocalizerState.UNCERTAIN

@@ -126,7 +126,11 @@ class ConfidenceMonitor:
 
     def median_fit(self) -> float:
         """Median scan fit over the window; NaN before any."""
-        return float(np.median(self._fits)) if self._fits else float("nan")
+        if not self._fits:
+            return float("nan")
+        f = sorted(self._fits)
+        m = len(f) // 2
+        return f[m] if len(f) % 2 else 0.5 * (f[m - 1] + f[m])
 
     def update(
         self, fit: float, spread: float, weight: float = 1.0, likelihood_ratio: float | None = None

@@ -90,6 +90,11 @@ class MCLConfig:
     confidence
         Thresholds of the filter's own verdict, :attr:`MonteCarloLocalizer.state`
         (see :class:`~toponav.localization.confidence.ConfidenceConfig`).
+    self_check
+        Judge the estimate at every measurement update (:attr:`MonteCarloLocalizer.state`)
+        and keep only a trace of weight on particles that stand on occupied
+        cells; False skips both (the state stays ``uncertain``), for a
+        filter that must be as cheap as possible.
     temperature, floor
         The product model's temperature and floor (see
         :class:`~toponav.localization.sensor_models.ProductFieldConfig`);
@@ -115,6 +120,7 @@ class MCLConfig:
     temperature: float = 10.0
     floor: bool | None = None
     confidence: ConfidenceConfig = ConfidenceConfig()
+    self_check: bool = True
 
     def __post_init__(self) -> None:
         if isinstance(self.confidence, dict):
@@ -429,9 +435,10 @@ class MonteCarloLocalizer:
         p = model.score(self._particles, scan, ends)
         # A robot cannot stand inside a wall: from there every end point lands on occupied cells,
         # and such a pose may outscore the robot's own. Those particles keep a trace of weight only.
-        inside = self._in_obstacle(self._particles)
-        if inside.any():
-            p = np.where(inside, p * _IN_OBSTACLE_WEIGHT, p)
+        if self.config.self_check:
+            inside = self._in_obstacle(self._particles)
+            if inside.any():
+                p = np.where(inside, p * _IN_OBSTACLE_WEIGHT, p)
         w = self._weights * p
         total = float(w.sum())
         self._weights = w / total
@@ -447,7 +454,8 @@ class MonteCarloLocalizer:
             # Bias-corrected: until ~1/alpha fits have come in, a plain mean of them.
             self._w_slow = self._ema_slow / (1.0 - (1.0 - a_s) ** k) if a_s > 0.0 else fit
             self._w_fast = self._ema_fast / (1.0 - (1.0 - a_f) ** k)
-        self._judge(ends)
+        if self.config.self_check:
+            self._judge(ends)
         if self.n_eff < self.config.resample_ess_ratio * self.n_particles:
             self._resample()
         return True
@@ -461,7 +469,8 @@ class MonteCarloLocalizer:
     def _judge(self, endpoints_base: np.ndarray) -> None:
         # The posterior's dominant cluster (cached for estimate() until the next update).
         c = self._get_cluster()
-        major = float(np.linalg.eigvalsh(c.cov[:2, :2])[-1])
+        a, b, d = float(c.cov[0, 0]), float(c.cov[0, 1]), float(c.cov[1, 1])
+        major = 0.5 * (a + d) + math.sqrt(0.25 * (a - d) ** 2 + b * b)  # the larger eigenvalue of the 2 x 2
         fit = scan_fit(self._fit_field, c.mean, endpoints_base, self.config.confidence.fit_tolerance)
         ratio = self._w_fast / self._w_slow if self.config.recovery and self._w_slow > 0.0 else None
         self.monitor.update(fit, math.sqrt(max(major, 0.0)), c.weight, ratio)

@@ -69,8 +69,11 @@ def _trajectory(grid: OccupancyGrid, pose: np.ndarray) -> tuple[np.ndarray, list
     return poses, [LaserScan(r, angles, 0.05, SCAN_RANGE) for r in ranges]
 
 
-def _toponav_filter(grid, particles, beams, pose):
-    cfg = MCLConfig(particles=particles, max_beams=beams, update_min_d=0.0, update_min_a=0.0, resample_ess_ratio=1.0)
+def _toponav_filter(grid, particles, beams, pose, self_check: bool = True):
+    cfg = MCLConfig(
+        particles=particles, max_beams=beams, update_min_d=0.0, update_min_a=0.0, resample_ess_ratio=1.0,
+        self_check=self_check,
+    )  # fmt: skip
     mcl = MonteCarloLocalizer(grid, cfg, np.random.default_rng(2))
     mcl.init_pose(pose, np.array(INIT_STD))
     return mcl
@@ -179,6 +182,38 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
         )
         if (particles, beams) == (2000, 60):
             out.append(absolute(f"MCL update {size}, 1 thread", "ms", ms1, "<= 1 ms", ms1 <= 1.0))
+            # What the filter's self-check (its confidence state and the wall test) costs while tracking:
+            # the same updates with it on and off, in the same run, each followed by estimate() as a
+            # navigator's step does (the self-check reuses the cluster that estimate() computes).
+            def tracked(check: bool):
+                f = _toponav_filter(grid, particles, beams, poses[0], self_check=check)
+                f.update(poses[0], scans[0])
+                kk = [0]
+
+                def go():
+                    kk[0] += 1
+                    i = kk[0] % CYCLE
+                    f.update(poses[i], scans[i])
+                    f.estimate()
+
+                return go
+
+            off, on = tracked(False), tracked(True)
+            t_bare = t_again = np.inf
+            with threads(1):
+                for _ in range(3):  # alternated, the best of each: a loaded machine drifts between runs
+                    t_bare = min(t_bare, median_time(off, repeats, warmup=2))
+                    t_again = min(t_again, median_time(on, repeats, warmup=2))
+            extra = 100.0 * (t_again / t_bare - 1.0)
+            out.append(
+                absolute(
+                    f"MCL self-check (confidence + wall test) {size}, 1 thread",
+                    "% of an update",
+                    extra,
+                    "<= 20 %",
+                    extra <= 20.0,
+                )
+            )
         rate1 = evals / t_w1 / 1e6
         out.append(
             absolute(
