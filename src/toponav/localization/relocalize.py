@@ -175,10 +175,18 @@ class Relocalizer:
         """Feed the filter one odometry pose and scan, then apply the policy; True when it weighed the scan."""
         updated = self.mcl.update(odom, scan)
         if updated:
-            self._judge(float(t))
+            self.judge(float(t))
         return updated
 
-    def _judge(self, t: float) -> None:
+    def reseed(self, t: float, *, global_: bool = False) -> None:
+        """Re-localize now (a caller that has its own reason to doubt the estimate: a robot that
+        cannot move, a plan into a wall): a local re-seed, or a global one (also when the last
+        re-seed was less than ``2 * reseed_timeout_s`` ago)."""
+        self._reseed(float(t), global_=global_)
+
+    def judge(self, t: float) -> None:
+        """Apply the policy to the filter's last measurement update (:meth:`update` does it; a
+        caller that runs the filter itself calls this after each update that weighed a scan)."""
         mcl, cfg = self.mcl, self.config
         state = mcl.state
         if self.localized:

@@ -20,6 +20,7 @@ from toponav.core.se2 import distance, inverse, transform_points
 from toponav.core.types import Command, NavState, NavStatus, Observation, RobotSpec
 from toponav.localization.confidence import LocalizerState
 from toponav.localization.mcl import MCLConfig, MonteCarloLocalizer
+from toponav.localization.relocalize import RelocalizeConfig, Relocalizer
 from toponav.navigation.base import (
     Goal,
     Navigator,
@@ -183,6 +184,19 @@ class MetricConfig:
             raise ConfigError(f"reseed_std must be three positive numbers, got {self.reseed_std!r}")
         object.__setattr__(self, "reseed_std", std)
 
+    def relocalize(self) -> RelocalizeConfig:
+        """The lost -> re-seed -> found policy of these settings."""
+        return RelocalizeConfig(
+            lost_updates=self.lost_updates,
+            found_updates=self.converged_updates,
+            reseed_std=tuple(self.reseed_std),
+            reseed_particles=max(self.reseed_particles, self.particles),
+            reseed_global_share=self.reseed_global_share,
+            reseed_timeout_s=self.reseed_timeout_s,
+            global_particles=max(self.global_particles, self.particles),
+            tracking_particles=self.particles,
+        )
+
     def mcl(self, global_start: bool = False) -> MCLConfig:
         slow, fast = self.global_recovery if global_start else (self.recovery_alpha_slow, self.recovery_alpha_fast)
         return MCLConfig(
@@ -238,12 +252,7 @@ class MetricNavigator(Navigator):
         self._plan_failures = 0
         self._replans = 0
         self._est = None
-        self._localized = False
-        self._converged_run = 0
-        self._settled_run = 0
-        self._lost_run = 0
-        self._reseed_t: float | None = None
-        self._global_reseed = False
+        self._reloc: Relocalizer | None = None
         self._trusted: np.ndarray | None = None
         self._backoff_until: float | None = None
         self._block_at: np.ndarray | None = None
@@ -258,10 +267,11 @@ class MetricNavigator(Navigator):
         if prior.grid is None:
             raise ConfigError("method 'metric' needs a prior map grid (prior.map)")
         self._mcl = MonteCarloLocalizer(prior.grid, self.config.mcl(start.pose is None), self.rng)
+        self._reloc = Relocalizer(self._mcl, self.config.relocalize())
         if start.pose is None:
-            self._mcl.init_global(max(self.config.global_particles, self.config.particles))
+            self._reloc.start_global(0.0)
         else:
-            self._mcl.init_pose(np.asarray(start.pose, dtype=np.float64), np.asarray(start.std, dtype=np.float64))
+            self._reloc.start_at(0.0, start.pose, start.std)
         self._planner = GridPlanner(
             prior.grid,
             self.robot.radius,
@@ -273,12 +283,6 @@ class MetricNavigator(Navigator):
         )
         self._last_cmd = Command()
         self._est = None
-        self._localized = start.pose is not None
-        self._converged_run = 0
-        self._settled_run = 0
-        self._lost_run = 0
-        self._reseed_t = None
-        self._global_reseed = start.pose is None
         self._trusted = None if start.pose is None else np.asarray(start.pose, dtype=np.float64)[:2].copy()
         self._memory.reset()
         self._relocalizations = 0
@@ -297,7 +301,7 @@ class MetricNavigator(Navigator):
         self._backoff_until = None
         self._goal_backoffs = 0
         self._lost_time = 0.0
-        self._status = NavStatus.running() if self._localized else NavStatus.lost("re-localizing")
+        self._status = NavStatus.running() if self._reloc.localized else NavStatus.lost("re-localizing")
 
     # -- control cycle ---------------------------------------------------------------
     def step(self, obs: Observation) -> Command:
@@ -320,7 +324,7 @@ class MetricNavigator(Navigator):
 
         if updated:
             self._judge_localization(obs.t, est)
-        if not self._localized:
+        if not self._reloc.localized:
             self._lost_time += dt
             return self._explore(obs, obstacles)
         if self._status.state is NavState.LOST:
@@ -356,49 +360,25 @@ class MetricNavigator(Navigator):
 
     # -- localization ----------------------------------------------------------------
     def _judge_localization(self, t: float, est: np.ndarray) -> None:
-        """Follow the filter's verdict: start re-localizing when it says lost, stop once found."""
-        mcl, cfg = self._mcl, self.config
-        state = mcl.state
-        if self._localized:
-            self._lost_run = self._lost_run + 1 if state is LocalizerState.LOST else 0
-            if state is LocalizerState.TRACKING:
+        """Follow the re-localization policy (:class:`~toponav.localization.relocalize.Relocalizer`):
+        remember where the filter was last sure of the robot, and react to its re-seeds."""
+        reloc = self._reloc
+        n_events = len(reloc.events)
+        reloc.judge(t)
+        for ev in reloc.events[n_events:]:
+            if ev.kind == "localized":
                 self._trusted = est[:2].copy()
-            if self._lost_run >= cfg.lost_updates:
-                self._start_reseed(t, est, global_=False)
-            return
-        # Converged, with scans that fit ("tracking"); in a world cluttered with what the map lacks
-        # the fit may never get there, so a cloud that stays converged and not "lost" four times as
-        # long counts too.
-        converged = mcl.converged()
-        self._converged_run = self._converged_run + 1 if converged and state is LocalizerState.TRACKING else 0
-        self._settled_run = self._settled_run + 1 if converged and state is not LocalizerState.LOST else 0
-        if self._converged_run >= cfg.converged_updates or self._settled_run >= 4 * cfg.converged_updates:
-            self._localized = True
-            self._lost_run = 0
+            elif ev.kind.startswith("reseed"):
+                self._on_reseed()
+        if reloc.localized and self._mcl.state is LocalizerState.TRACKING:
             self._trusted = est[:2].copy()
-            if mcl.n_particles != cfg.particles:
-                mcl.resize(cfg.particles)
-        elif self._reseed_t is not None and not self._global_reseed and t - self._reseed_t > cfg.reseed_timeout_s:
-            self._start_reseed(t, est, global_=True)
 
-    def _start_reseed(self, t: float, est: np.ndarray, *, global_: bool) -> None:
-        cfg = self.config
-        if self._reseed_t is not None and t - self._reseed_t < 2.0 * cfg.reseed_timeout_s:
-            # Lost again soon after a local re-seed: that one settled on a look-alike nearby.
-            global_ = True
-        if global_:
-            self._mcl.init_global(max(cfg.global_particles, cfg.particles))
-        else:
-            n = max(cfg.reseed_particles, cfg.particles)
-            std = np.asarray(cfg.reseed_std)
-            self._mcl.init_pose(est, std, n, free_only=True, global_share=cfg.reseed_global_share)
+    def _start_reseed(self, t: float, *, global_: bool) -> None:
+        self._reloc.reseed(t, global_=global_)
+        self._on_reseed()
+
+    def _on_reseed(self) -> None:
         self._relocalizations += 1
-        self._localized = False
-        self._global_reseed = global_
-        self._reseed_t = t
-        self._converged_run = 0
-        self._settled_run = 0
-        self._lost_run = 0
         self._path = None
         self._backoff_until = None
         self._status = NavStatus.lost("localization lost: re-localizing")
@@ -442,7 +422,7 @@ class MetricNavigator(Navigator):
             # The map has a way from where the robot was last known to be: the estimate is what is
             # wrong (it sits in a wall or a pocket the goal is not connected to). Find the robot again.
             if self._plan_failures >= 3:
-                self._start_reseed(t, est, global_=self._relocalizations > 0 and self._plan_failures > 6)
+                self._start_reseed(t, global_=self._relocalizations > 0 and self._plan_failures > 6)
                 return self._stop()
             return self._stop() if self._path is None else None
 
@@ -478,7 +458,7 @@ class MetricNavigator(Navigator):
         if self._mcl.state is not LocalizerState.TRACKING:
             # Not moving and not sure where it is: the path may lead into a wall only because the
             # estimate is wrong. Find the robot again before trying harder.
-            self._start_reseed(obs.t, est, global_=False)
+            self._start_reseed(obs.t, global_=False)
             return self._stop()
         if self._goal_backoffs >= cfg.max_backoffs or self._path is None:
             return None
@@ -553,4 +533,4 @@ class MetricNavigator(Navigator):
         if self._mcl is None:
             return {}
         m = self._mcl.monitor
-        return {"scan_fit": m.fit, "localized": float(self._localized)}
+        return {"scan_fit": m.fit, "localized": float(self._reloc.localized)}
