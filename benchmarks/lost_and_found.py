@@ -23,6 +23,7 @@ import yaml
 
 from toponav.eval.runner import RELOCALIZED_WITHIN_M, run_scenario
 from toponav.eval.scenario import load_scenario
+from toponav.localization.log_relocalize import found_index
 from toponav.sim.worlds import world_path
 
 WORLDS = ("office-loop", "office-comb", "office-open")
@@ -68,9 +69,8 @@ def main() -> None:
             for t in res.trials:
                 pre = np.arange(len(t.truth)) * sc.dt < sc.kidnap[0]
                 err = np.hypot(*(t.estimate[pre, :2] - t.truth[pre, :2]).T)
-                bad = np.flatnonzero(~(err < RELOCALIZED_WITHIN_M))
-                k = 0 if bad.size == 0 else int(bad[-1]) + 1
-                starts.append(None if k >= err.size else (k + 1) * sc.dt)
+                k = found_index(err, RELOCALIZED_WITHIN_M)
+                starts.append(None if k is None else (k + 1) * sc.dt)
             reloc = [k["relocalized_after_s"] for k in kid]
             recs = res.records
             rows.append(

@@ -174,6 +174,15 @@ def _log_map(rel: str) -> Callable[[Path], OccupancyGrid]:
     return build
 
 
+def _radish_map(name: str, building: str) -> RealMap:
+    """A map built from a corrected Radish log, as `toponav log map` builds it, with where the robot drove."""
+    rel = f"{_CARMEN}/{name}-corrected.log.gz"
+    return RealMap(
+        name, f"{building}, map built from the corrected Radish log", (rel,), "slam", _log_map(rel),
+        driven=_log_positions(rel),
+    )  # fmt: skip
+
+
 def _log_positions(rel: str) -> Callable[[Path], np.ndarray]:
     def positions(data: Path) -> np.ndarray:
         from toponav.io.logs import read_log
@@ -284,26 +293,10 @@ MAPS: dict[str, RealMap] = {
             "cmu-wean", "CMU Wean Hall, real map of the 16-831 particle-filter data (0.1 m)",
             ("cmu-wean-hall/map/wean.dat.gz",), "slam", _wean,
         ),
-        RealMap(
-            "intel", "Intel Research Lab Seattle, map built from the corrected Radish log",
-            (f"{_CARMEN}/intel-corrected.log.gz",), "slam", _log_map(f"{_CARMEN}/intel-corrected.log.gz"),
-            driven=_log_positions(f"{_CARMEN}/intel-corrected.log.gz"),
-        ),
-        RealMap(
-            "freiburg-079", "University of Freiburg building 079, map built from the corrected Radish log",
-            (f"{_CARMEN}/freiburg-079-corrected.log.gz",), "slam", _log_map(f"{_CARMEN}/freiburg-079-corrected.log.gz"),
-            driven=_log_positions(f"{_CARMEN}/freiburg-079-corrected.log.gz"),
-        ),
-        RealMap(
-            "aces", "UT Austin ACES building, map built from the corrected Radish log",
-            (f"{_CARMEN}/aces-corrected.log.gz",), "slam", _log_map(f"{_CARMEN}/aces-corrected.log.gz"),
-            driven=_log_positions(f"{_CARMEN}/aces-corrected.log.gz"),
-        ),
-        RealMap(
-            "csail", "MIT CSAIL building, map built from the corrected Radish log",
-            (f"{_CARMEN}/csail-corrected.log.gz",), "slam", _log_map(f"{_CARMEN}/csail-corrected.log.gz"),
-            driven=_log_positions(f"{_CARMEN}/csail-corrected.log.gz"),
-        ),
+        _radish_map("intel", "Intel Research Lab Seattle"),
+        _radish_map("freiburg-079", "University of Freiburg building 079"),
+        _radish_map("aces", "UT Austin ACES building"),
+        _radish_map("csail", "MIT CSAIL building"),
         RealMap(
             "houseexpo-0000", "HouseExpo house 0004d52d (4 rooms, 10 x 8 m; a SUNCG virtual house), outline",
             ("houseexpo-samples/house_expo_room_0000.json",), "plan",
@@ -396,6 +389,16 @@ def walls_plan(grid: OccupancyGrid) -> tuple[OccupancyGrid, np.ndarray]:
     return plan, grid.occupied & plan.free
 
 
+def largest_component(mask: np.ndarray) -> np.ndarray:
+    """The largest 8-connected part of ``mask`` (all False when it has none)."""
+    lab, n = ndi.label(mask, structure=np.ones((3, 3), dtype=bool))
+    if n == 0:
+        return mask.copy()
+    sizes = np.bincount(lab.ravel(), minlength=n + 1)
+    sizes[0] = 0
+    return lab == int(np.argmax(sizes))
+
+
 def reachable_free(grid: OccupancyGrid, clearance: float) -> np.ndarray:
     """The largest 8-connected part of the free cells at least ``clearance`` [m] from anything solid.
 
@@ -404,13 +407,7 @@ def reachable_free(grid: OccupancyGrid, clearance: float) -> np.ndarray:
     free = np.pad(grid.free, 1, constant_values=False)
     # Distance from a cell centre to the nearest solid cell's edge (half a cell less than centre to centre).
     d = ndi.distance_transform_edt(free)[1:-1, 1:-1] * grid.resolution - 0.5 * grid.resolution
-    ok = grid.free & (d >= clearance)
-    lab, n = ndi.label(ok, structure=np.ones((3, 3), dtype=bool))
-    if n == 0:
-        return ok
-    sizes = np.bincount(lab.ravel(), minlength=n + 1)
-    sizes[0] = 0
-    return lab == int(np.argmax(sizes))
+    return largest_component(grid.free & (d >= clearance))
 
 
 def default_separation(reachable: np.ndarray, geometry: GridGeometry) -> float:
@@ -744,13 +741,7 @@ def _near_driven(reachable: np.ndarray, geometry: GridGeometry, xy: np.ndarray) 
     rc = rc[geometry.contains(rc)]
     seen[rc[:, 0], rc[:, 1]] = True
     near = ndi.distance_transform_edt(~seen) * geometry.resolution <= DRIVEN_RADIUS
-    ok = reachable & near
-    lab, n = ndi.label(ok, structure=np.ones((3, 3), dtype=bool))
-    if n == 0:
-        return ok
-    sizes = np.bincount(lab.ravel(), minlength=n + 1)
-    sizes[0] = 0
-    return lab == int(np.argmax(sizes))
+    return largest_component(reachable & near)
 
 
 def prepare_map(m: RealMap, cfg: RealMapsConfig, out: Path) -> PreparedMap:

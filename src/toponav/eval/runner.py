@@ -22,6 +22,7 @@ from toponav.core.se2 import distance
 from toponav.core.types import NavState
 from toponav.eval.metrics import summarize
 from toponav.eval.scenario import Scenario
+from toponav.localization.log_relocalize import found_index
 from toponav.navigation import make_navigator
 from toponav.sim.simulator import Simulator
 from toponav.sim.world import World
@@ -80,19 +81,13 @@ def kidnap_figures(
     counts collisions in between.
     """
     out: dict[str, Any] = {"at_s": float(at_s), "noticed_after_s": None, "relocalized_after_s": None}
-    after = np.arange(len(t)) >= k0
-    hit = np.flatnonzero(after & lost)
+    hit = k0 + np.flatnonzero(lost[k0:])
     if hit.size:
         out["noticed_after_s"] = round(float(t[hit[0]] - at_s), 6)
-    if np.isfinite(err[k0:]).any():
-        bad = np.flatnonzero(after & ~(err < RELOCALIZED_WITHIN_M))
-        k1 = k0 if bad.size == 0 else int(bad[-1]) + 1
-        if k1 < len(t):
-            out["relocalized_after_s"] = round(float(t[k1] - at_s), 6)
-        end = k1 if k1 < len(t) else len(t)
-        out["collisions_while_lost"] = int(collided[k0:end].sum())
-    else:
-        out["collisions_while_lost"] = int(collided[k0:].sum())
+    k1 = found_index(err, RELOCALIZED_WITHIN_M, begin=k0)
+    if k1 is not None:
+        out["relocalized_after_s"] = round(float(t[k1] - at_s), 6)
+    out["collisions_while_lost"] = int(collided[k0 : len(t) if k1 is None else k1].sum())
     return out
 
 

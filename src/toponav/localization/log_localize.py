@@ -49,6 +49,7 @@ import numpy as np
 from toponav.core.errors import ConfigError
 from toponav.core.se2 import compose, relative, transform_points, wrap_angle
 from toponav.core.types import LaserScan
+from toponav.localization.confidence import scan_fit
 from toponav.localization.mcl import MCLConfig, MonteCarloLocalizer
 from toponav.maps.distance import LikelihoodField
 from toponav.maps.grid import OccupancyGrid
@@ -132,11 +133,7 @@ class ScanFit:
 
     def __call__(self, pose, scan: LaserScan) -> float:
         """The fit in ``[0, 1]``; NaN when the scan has no valid beam."""
-        pts = self.endpoints_map(pose, scan)
-        if pts.shape[0] == 0:
-            return float("nan")
-        d = self.field.distance_at(pts)
-        return float(np.count_nonzero(d <= self._tol) / pts.shape[0])
+        return scan_fit(self.field, pose, scan.points_base(only_valid=True), self._tol)
 
     def best_nearby(self, pose, scan: LaserScan, radius: float = 0.3, angle: float = 0.06, steps: int = 7) -> float:
         """Largest fit over a lattice of ``steps**3`` poses within ``radius`` [m], ``angle`` [rad].

@@ -43,12 +43,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from toponav.core.config import nested_config
 from toponav.core.errors import ConfigError, UnknownName
 from toponav.core.se2 import compose, relative, wrap_angle
 from toponav.core.types import LaserScan
 from toponav.localization._mcl_kernels import cluster_stats, on_cells
 from toponav.localization.confidence import ConfidenceConfig, ConfidenceMonitor, LocalizerState, scan_fit
-from toponav.localization.motion import sample_motion_model_odometry
+from toponav.localization.motion import gaussian_poses, sample_motion_model_odometry
 from toponav.localization.resampling import systematic_resample
 from toponav.localization.sensor_models import SENSOR_MODELS, LikelihoodFieldConfig
 from toponav.maps.distance import LikelihoodField
@@ -123,13 +124,7 @@ class MCLConfig:
     self_check: bool = True
 
     def __post_init__(self) -> None:
-        if isinstance(self.confidence, dict):
-            try:
-                object.__setattr__(self, "confidence", ConfidenceConfig(**self.confidence))
-            except TypeError as err:
-                raise ConfigError(f"confidence: {err}") from None
-        elif not isinstance(self.confidence, ConfidenceConfig):
-            raise ConfigError(f"confidence must be a mapping of ConfidenceConfig settings, got {self.confidence!r}")
+        nested_config(self, "confidence", ConfidenceConfig)
         if int(self.particles) != self.particles or self.particles < 1:
             raise ConfigError(f"particles must be an integer >= 1, got {self.particles!r}")
         object.__setattr__(self, "particles", int(self.particles))
@@ -294,15 +289,7 @@ class MonteCarloLocalizer:
         n = self.config.particles if particles is None else int(particles)
         if n < 1:
             raise ConfigError(f"particles must be >= 1, got {particles!r}")
-        p = mean + std * self.rng.standard_normal((n, 3))
-        if free_only:
-            # Redraw the poses that fell on walls or unknown space: inside a solid block every end
-            # point lands on an occupied cell, and such a pose can outscore the robot's own.
-            for _ in range(20):
-                bad = np.flatnonzero(~self.grid.is_free(p[:, :2]))
-                if bad.size == 0:
-                    break
-                p[bad] = mean + std * self.rng.standard_normal((bad.size, 3))
+        p = gaussian_poses(mean, std, n, self.rng, self.grid.is_free if free_only else None)
         if not 0.0 <= global_share <= 1.0:
             raise ConfigError(f"global_share must be in [0, 1], got {global_share!r}")
         k = int(round(global_share * n))

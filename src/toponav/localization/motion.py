@@ -116,3 +116,22 @@ def sample_motion_model_odometry(
     else:
         noise = np.zeros((p.shape[0], 3))
     return odometry_motion(p, rot1, trans, rot2, sd[0], sd[1], sd[2], noise, out)
+
+
+def gaussian_poses(mean, std, n: int, rng: np.random.Generator, on_free=None, tries: int = 20) -> np.ndarray:
+    """``(n, 3)`` poses drawn from ``N(mean, diag(std**2))`` (``(3,)`` each; theta not wrapped).
+
+    With ``on_free`` (``(K, 2)`` points -> ``(K,)`` bool), poses that fall outside free space are
+    drawn again, up to ``tries`` times: a filter re-seeded inside a solid block would find every
+    end point on occupied cells there, and such a pose can outscore the robot's own.
+    """
+    mean = np.asarray(mean, dtype=np.float64)
+    std = np.asarray(std, dtype=np.float64)
+    p = mean + std * rng.standard_normal((n, 3))
+    if on_free is not None:
+        for _ in range(tries):
+            bad = np.flatnonzero(~on_free(p[:, :2]))
+            if bad.size == 0:
+                break
+            p[bad] = mean + std * rng.standard_normal((bad.size, 3))
+    return p

@@ -77,11 +77,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from toponav.core.config import nested_config
 from toponav.core.errors import ConfigError
 from toponav.core.se2 import relative, transform_points, wrap_angle
 from toponav.core.types import LaserScan
 from toponav.localization._scale_mcl_kernels import scale_motion, scaled_field_loglik
 from toponav.localization.confidence import ConfidenceConfig, ConfidenceMonitor, LocalizerState
+from toponav.localization.motion import gaussian_poses
 from toponav.localization.resampling import systematic_resample
 from toponav.localization.sensor_models import scan_endpoints_base, subsample_beams
 from toponav.maps.distance import LikelihoodField
@@ -183,13 +185,7 @@ class ScaleMCLConfig:
     confidence: ConfidenceConfig = ConfidenceConfig()
 
     def __post_init__(self) -> None:
-        if isinstance(self.confidence, dict):
-            try:
-                object.__setattr__(self, "confidence", ConfidenceConfig(**self.confidence))
-            except TypeError as err:
-                raise ConfigError(f"confidence: {err}") from None
-        elif not isinstance(self.confidence, ConfidenceConfig):
-            raise ConfigError(f"confidence must be a mapping of ConfidenceConfig settings, got {self.confidence!r}")
+        nested_config(self, "confidence", ConfidenceConfig)
         for name in ("particles", "max_beams", "min_axis_beams", "virtual_iterations", "virtual_max_beams"):
             v = getattr(self, name)
             if isinstance(v, bool) or int(v) != v or v < 1:
@@ -565,13 +561,7 @@ class ScaleMCL:
         if n < 1:
             raise ConfigError(f"init_pose needs at least one particle, got {particles!r}")
         p = np.empty((n, 5), dtype=np.float64)
-        p[:, :3] = mean + sd * self.rng.standard_normal((n, 3))
-        if free_only:
-            for _ in range(20):
-                bad = ~self._on_free(p[:, :2])
-                if not bad.any():
-                    break
-                p[bad, :3] = mean + sd * self.rng.standard_normal((int(bad.sum()), 3))
+        p[:, :3] = gaussian_poses(mean, sd, n, self.rng, self._on_free if free_only else None)
         p[:, 2] = wrap_angle(p[:, 2])
         p[:, 3:] = (a0, b0)
         s_std = cfg.init_scale_std if scale_std is None else float(scale_std)

@@ -15,6 +15,7 @@ import numpy as np
 from toponav.control.dwa import DWAConfig, DynamicWindow
 from toponav.control.follower import PurePursuit, PurePursuitConfig
 from toponav.control.recovery import ScanMemory, blind_points, rear_clear
+from toponav.core.config import nested_config
 from toponav.core.errors import ConfigError, NoRoute
 from toponav.core.se2 import distance, inverse, transform_points
 from toponav.core.types import Command, NavState, NavStatus, Observation, RobotSpec
@@ -155,13 +156,7 @@ class MetricConfig:
     mark_unmapped_beyond: float = 0.15
 
     def __post_init__(self) -> None:
-        if isinstance(self.dwa, dict):
-            try:
-                object.__setattr__(self, "dwa", DWAConfig(**self.dwa))
-            except TypeError as err:
-                raise ConfigError(f"dwa: {err}") from None
-        elif not isinstance(self.dwa, DWAConfig):
-            raise ConfigError(f"dwa must be a mapping of DWAConfig settings, got {self.dwa!r}")
+        nested_config(self, "dwa", DWAConfig)
         for name in ("goal_tolerance", "lookahead", "replan_period_s", "replan_deviation"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be positive, got {getattr(self, name)!r}")

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from toponav.control.dwa import DWAConfig, DynamicWindow
+from toponav.core.config import nested_config
 from toponav.core.errors import ConfigError, NoRoute
 from toponav.core.se2 import compose, distance, inverse, relative, transform_points, wrap_angle
 from toponav.core.types import Command, NavState, NavStatus, Observation, RobotSpec
@@ -227,14 +228,7 @@ class TopometricConfig:
             ("wall_heading", WallHeadingConfig),
             ("local_map", LocalMapConfig), ("dwa", DWAConfig),
         ):  # fmt: skip
-            v = getattr(self, name)
-            if isinstance(v, dict):
-                try:
-                    object.__setattr__(self, name, cls(**v))
-                except TypeError as err:
-                    raise ConfigError(f"{name}: {err}") from None
-            elif not isinstance(v, cls):
-                raise ConfigError(f"{name} must be a mapping of {cls.__name__} settings, got {v!r}")
+            nested_config(self, name, cls)
 
 
 def visit_cell(xy, cell: float) -> tuple[int, int]:
