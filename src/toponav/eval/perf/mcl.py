@@ -196,9 +196,12 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
                     f.update(poses[i], scans[i])
                     f.estimate()
 
-                return go
+                def error() -> float:
+                    return float(np.hypot(*(f.estimate()[:2] - poses[kk[0] % CYCLE][:2])))
 
-            off, on = tracked(False), tracked(True)
+                return go, error
+
+            (off, off_error), (on, on_error) = tracked(False), tracked(True)
             t_bare = t_again = np.inf
             with threads(1):
                 for _ in range(3):  # alternated, the best of each: a loaded machine drifts between runs
@@ -212,6 +215,7 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
                     extra,
                     "<= 20 %",
                     extra <= 20.0,
+                    note=f"estimate {on_error() * 100:.0f} cm (on) and {off_error() * 100:.0f} cm (off) from the truth",
                 )
             )
         rate1 = evals / t_w1 / 1e6
