@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import Counter
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -87,8 +88,10 @@ SMALL = RelocalizeConfig(global_particles=4000, reseed_particles=2000, tracking_
                          reseed_timeout_s=10.0)  # fmt: skip
 
 
-def test_a_kidnap_is_noticed_and_recovered(corrected_log, log_map):
-    cfg = RelocalizeRunConfig(duration_s=36.0, kidnap=True, kidnap_after_s=12.0, relocalize=SMALL)
+@pytest.mark.parametrize("global_match", [True, False])
+def test_a_kidnap_is_noticed_and_recovered(corrected_log, log_map, global_match):
+    policy = replace(SMALL, global_match=global_match)
+    cfg = RelocalizeRunConfig(duration_s=36.0, kidnap=True, kidnap_after_s=12.0, relocalize=policy)
     run = relocalize_run(corrected_log, log_map, 60, cfg, seed=0)
     s = run.summary
     assert s["tracking_before_kidnap"] and s["kidnap_jump_m"] >= 3.0
@@ -96,8 +99,16 @@ def test_a_kidnap_is_noticed_and_recovered(corrected_log, log_map):
     assert run.t[k] == pytest.approx(12.0) and run.error_m[k] > 2.0 and run.error_m[k - 1] < 1.0
     assert s["kidnap_noticed"] and s["kidnap_recovered"] and s["time_to_recover_s"] < 10.0
     kinds = [e for _, e in run.events]
-    assert kinds.index("localized") < kinds.index("kidnap") < kinds.index("lost") < kinds.index("reseed_local")
-    assert kinds[-1] == "localized" and s["final_error_m"] < 0.3 and s["final_state"] == "tracking"
+    if global_match:
+        # found by a unique match; after the kidnap the keyframes no longer fit the estimate
+        after = kinds[kinds.index("kidnap") :]
+        assert kinds.index("matched") < kinds.index("kidnap")
+        assert {"doubt", "lost"} & set(after) and after[-1] == "matched"
+        assert s["confidently_wrong_scans"] <= 1
+    else:
+        assert kinds.index("localized") < kinds.index("kidnap") < kinds.index("lost") < kinds.index("reseed_local")
+        assert kinds[-1] == "localized"
+    assert s["final_error_m"] < 0.3 and s["final_state"] == "tracking"
     again = relocalize_run(corrected_log, log_map, 60, cfg, seed=0)
     np.testing.assert_array_equal(again.estimate, run.estimate)
     assert again.events == run.events

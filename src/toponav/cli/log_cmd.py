@@ -492,6 +492,9 @@ def _lost_and_found(
     idx = indices_at(clock, times) if times is not None else start_indices(clock, starts, seed, cfg.duration_s)
     if clock_kind != "log":
         console.print(f"[yellow]note:[/yellow] the log's time stamps do not increase; its clock is the {clock_kind}")
+    from toponav.localization.global_match import GlobalMatcher
+
+    matcher = GlobalMatcher(grid) if reloc.global_match else None
     runs = []
     with _progress() as progress:
         total = 0
@@ -502,7 +505,7 @@ def _lost_and_found(
             def report(done: int, n: int, base: int = base, j_: int = j) -> None:
                 progress.update(bar, completed=base + done, description=f"{log.name}: run {j_ + 1}/{len(idx)}")
 
-            run = relocalize_run(log, grid, int(k), cfg, seed=seed, progress=report, clock=clock)
+            run = relocalize_run(log, grid, int(k), cfg, seed=seed, progress=report, clock=clock, matcher=matcher)
             total += run.t.size
             runs.append(run)
     pooled = summarize_runs(runs, cfg)

@@ -43,6 +43,7 @@ import numpy as np
 from toponav.core.errors import ConfigError
 from toponav.core.se2 import compose, inverse
 from toponav.localization.confidence import ConfidenceConfig, LocalizerState
+from toponav.localization.global_match import GlobalMatcher
 from toponav.localization.log_localize import GLOBAL_TEMPERATURE, default_mcl_config, noisy_odometry
 from toponav.localization.mcl import MonteCarloLocalizer
 from toponav.localization.relocalize import RelocalizeConfig, Relocalizer, RelocEvent
@@ -331,10 +332,13 @@ def relocalize_run(
     seed: int = 0,
     progress: Callable[[int, int], None] | None = None,
     clock: np.ndarray | None = None,
+    matcher: GlobalMatcher | None = None,
 ) -> RelocalizeRun:
     """One global start at ``start_scan`` of a corrected ``log`` on ``grid`` (see the module docstring).
 
-    ``clock`` (``(S,)`` [s] for the whole log) defaults to :func:`log_clock`. ``progress`` is called
+    ``clock`` (``(S,)`` [s] for the whole log) defaults to :func:`log_clock`; ``matcher`` (the
+    global matcher of ``grid``, built when the policy uses one and none is given) may be shared
+    by the runs of one map. ``progress`` is called
     as ``progress(scans_done, scans_total)`` for this run. Deterministic from ``(seed, start_scan)``.
     """
     config = config or RelocalizeRunConfig()
@@ -369,7 +373,7 @@ def relocalize_run(
         extra.update(recovery_alpha_slow=0.0, recovery_alpha_fast=0.0)
     mcl_cfg = replace(mcl_cfg, **extra)
     mcl = MonteCarloLocalizer(grid, mcl_cfg, rng_filter)
-    reloc = Relocalizer(mcl, rc)
+    reloc = Relocalizer(mcl, rc, matcher)
     reloc.start_global(0.0)
 
     k_kid = None
@@ -394,7 +398,7 @@ def relocalize_run(
             reloc.events.append(RelocEvent(float(t[i]), "kidnap"))
         updated[i] = reloc.update(float(t[i]), odom[i], log.scans[int(idx[i])])
         est[i] = mcl.estimate()
-        state[i] = STATE_CODES[mcl.state]
+        state[i] = STATE_CODES[reloc.state]
         localized[i] = reloc.localized
         npart[i] = mcl.n_particles
         if progress is not None:

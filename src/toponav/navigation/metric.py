@@ -317,8 +317,10 @@ class MetricNavigator(Navigator):
             if len(hidden):
                 obstacles = np.concatenate([obstacles, hidden], axis=0)
 
-        if updated:
-            self._judge_localization(obs.t, est)
+        keyframe = self._reloc.observe(obs.odom, obs.scan)
+        if updated or keyframe:
+            self._judge_localization(obs.t, est, updated, keyframe)
+            est = self._est = self._mcl.estimate()  # a match may have re-seeded the filter
         if not self._reloc.localized:
             self._lost_time += dt
             return self._explore(obs, obstacles)
@@ -354,18 +356,23 @@ class MetricNavigator(Navigator):
         return cmd
 
     # -- localization ----------------------------------------------------------------
-    def _judge_localization(self, t: float, est: np.ndarray) -> None:
+    def _judge_localization(self, t: float, est: np.ndarray, updated: bool = True, keyframe: bool = False) -> None:
         """Follow the re-localization policy (:class:`~toponav.localization.relocalize.Relocalizer`):
         remember where the filter was last sure of the robot, and react to its re-seeds."""
         reloc = self._reloc
         n_events = len(reloc.events)
-        reloc.judge(t)
+        was_localized = reloc.localized
+        reloc.judge(t, updated=updated, keyframe=keyframe)
         for ev in reloc.events[n_events:]:
-            if ev.kind == "localized":
-                self._trusted = est[:2].copy()
+            if ev.kind in ("localized", "matched"):
+                self._trusted = self._mcl.estimate()[:2].copy()
+                if ev.kind == "matched" and was_localized:
+                    # found elsewhere than the filter thought, without a re-seed in between
+                    self._relocalizations += 1
+                    self._path = None
             elif ev.kind.startswith("reseed"):
                 self._on_reseed()
-        if reloc.localized and self._mcl.state is LocalizerState.TRACKING:
+        if reloc.localized and reloc.state is LocalizerState.TRACKING:
             self._trusted = est[:2].copy()
 
     def _start_reseed(self, t: float, *, global_: bool) -> None:
@@ -450,7 +457,7 @@ class MetricNavigator(Navigator):
         if not self._progress.stuck(obs.t, est):
             return None
         self._progress.reset()
-        if self._mcl.state is not LocalizerState.TRACKING:
+        if self._reloc.state is not LocalizerState.TRACKING:
             # Not moving and not sure where it is: the path may lead into a wall only because the
             # estimate is wrong. Find the robot again before trying harder.
             self._start_reseed(obs.t, global_=False)
@@ -506,7 +513,7 @@ class MetricNavigator(Navigator):
 
     def localizer_state(self) -> str | None:
         """``tracking``, ``uncertain`` or ``lost``: the filter's verdict (None before reset)."""
-        return None if self._mcl is None else self._mcl.state.value
+        return None if self._reloc is None else self._reloc.state.value
 
     def telemetry(self) -> dict:
         out: dict = {}
