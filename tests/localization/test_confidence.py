@@ -31,8 +31,8 @@ def test_monitor_states():
     for _ in range(3):
         m.update(0.9, 0.1, 0.95)
     assert m.state is LocalizerState.TRACKING
-    m.update(0.1, 0.1, 0.95)  # one bad scan (a crowd): the median holds
-    assert m.state is LocalizerState.TRACKING
+    m.update(0.1, 0.1, 0.95)  # one bad scan (a crowd): the median holds, not lost but unsure
+    assert m.state is LocalizerState.UNCERTAIN
     m.update(0.1, 0.1, 0.95)
     assert m.state is LocalizerState.LOST
     m.reset()

@@ -18,7 +18,8 @@ three states, from evidence it has anyway:
 :class:`ConfidenceMonitor` turns these into a state with a short memory
 (the median fit over the last ``window`` updates), so that one scan of a
 crowd or of furniture the map lacks does not declare the robot lost, and a
-kidnapped robot is declared lost within a few updates. The same states serve
+kidnapped robot is declared lost within a few updates; a single scan whose
+fit is below ``fit_lost`` already makes a tracking filter ``uncertain``. The same states serve
 MCL, the scale MCL and the topometric hybrid state.
 """
 
@@ -160,6 +161,7 @@ class ConfidenceMonitor:
             self.state = LocalizerState.LOST
         elif (
             med >= cfg.fit_tracking
+            and not fit < cfg.fit_lost  # a scan that fits nowhere near: at best unsure (a kidnap shows here first)
             and spread <= cfg.spread_tracking
             and weight >= cfg.min_weight
             and (likelihood_ratio is None or likelihood_ratio >= cfg.likelihood_drop)

@@ -167,6 +167,10 @@ class LogLocalizeConfig:
         ``(trans, rot)`` relative odometry noise added on corrected logs.
     global_init
         Initialise uniformly over the free cells instead of at the first pose.
+    global_match
+        With ``global_init``: run the filter under the lost -> found policy of
+        :class:`~toponav.localization.relocalize.Relocalizer` with its global scan matcher
+        (the particle count stays ``particles``); otherwise the filter alone.
     init_pose
         Initial pose ``(x, y, theta)`` for a raw log without global initialisation.
     init_std
@@ -212,6 +216,7 @@ class LogLocalizeConfig:
     particles: int = 2000
     odom_noise: tuple[float, float] = (0.1, 0.1)
     global_init: bool = False
+    global_match: bool = True
     init_pose: tuple[float, float, float] | None = None
     init_std: tuple[float, float, float] = (0.05, 0.05, 0.02)
     diverge_m: float = 1.0
@@ -573,7 +578,18 @@ def localize_log(
     mcl = MonteCarloLocalizer(grid, mcl_cfg, rng_filter)
     fitter = ScanFit(grid, config.fit_radius_cells, mcl.field)
 
-    if config.global_init:
+    reloc = None
+    if config.global_init and config.global_match:
+        from toponav.localization.relocalize import RelocalizeConfig, Relocalizer
+
+        policy = RelocalizeConfig(
+            global_particles=mcl_cfg.particles,
+            reseed_particles=mcl_cfg.particles,
+            tracking_particles=mcl_cfg.particles,
+        )
+        reloc = Relocalizer(mcl, policy)
+        reloc.start_global(0.0)
+    elif config.global_init:
         mcl.init_global()
     else:
         start = np.asarray(config.init_pose if config.init_pose is not None else ref[0], dtype=np.float64)
@@ -584,9 +600,13 @@ def localize_log(
     updated = np.zeros(n, dtype=bool)
     conv = np.zeros(n, dtype=bool)
     ms = np.zeros(n)
+    clock = np.maximum.accumulate(np.asarray(log.t[:n], dtype=np.float64) - float(log.t[0])) if n else np.zeros(0)
     for i, scan in enumerate(log.scans):
         t0 = time.perf_counter()
-        updated[i] = mcl.update(odom[i], scan)
+        if reloc is not None:
+            updated[i] = reloc.update(float(clock[i]), odom[i], scan)
+        else:
+            updated[i] = mcl.update(odom[i], scan)
         est[i] = mcl.estimate()
         ms[i] = 1e3 * (time.perf_counter() - t0)
         conv[i] = mcl.converged()
@@ -626,6 +646,8 @@ def localize_log(
         "updates": int(updated.sum()),
         "particles": int(mcl_cfg.particles),
         "global": bool(config.global_init),
+        "global_match": reloc is not None,
+        "relocalize_events": [] if reloc is None else [(float(e.t), e.kind) for e in reloc.events],
         "beam_model": beam_model,
         "temperature": float(temperature) if beam_model == "product" else None,
         "floor": bool(floor) if beam_model == "product" else None,
