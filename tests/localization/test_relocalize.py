@@ -209,3 +209,27 @@ def test_global_start_on_an_aces_excerpt(tmp_path):
     small = RelocalizeConfig(global_particles=3000, reseed_particles=2000, tracking_particles=500, doubt_updates=3)
     run = relocalize_run(log, grid, 0, RelocalizeRunConfig(duration_s=60.0, relocalize=small), seed=0)
     assert run.t.size > 5 and np.all(np.isfinite(run.error_m)) and set(np.unique(run.state)) <= {0, 1, 2}
+
+
+def test_relocalizer_api_reseed_state_and_a_global_start_found_by_matching(corrected_log, log_map):
+    from toponav.localization.log_localize import default_mcl_config
+    from toponav.localization.mcl import MonteCarloLocalizer
+    from toponav.localization.relocalize import Relocalizer
+
+    mcl = MonteCarloLocalizer(log_map, default_mcl_config(500, (0.0, 0.0), True, "amcl", 0.05),
+                              np.random.default_rng(0))  # fmt: skip
+    reloc = Relocalizer(mcl, SMALL)
+    ref = corrected_log.reference
+    reloc.start_global(0.0)
+    assert not reloc.localized and reloc.state.value != "tracking"
+    for i in range(12):
+        reloc.update(0.5 * i, ref[i], corrected_log.scans[i])
+    kinds = [e.kind for e in reloc.events]
+    assert kinds[0] == "global_start" and "matched" in kinds and reloc.localized
+    assert reloc.n_matches >= 2 and reloc.last_match is not None and reloc.last_match.unique
+    assert np.hypot(*(reloc.estimate()[:2] - ref[11, :2])) < 0.3
+    reloc.reseed(6.0)
+    assert reloc.events[-1].kind == "reseed_local" and not reloc.localized
+    assert reloc.state.value != "tracking"  # never sure while not localized
+    with pytest.raises(ConfigError, match="match_confirmations"):
+        RelocalizeConfig(match_confirmations=0)

@@ -179,6 +179,8 @@ class GlobalMatcher:
         n = max(1, int(round(2.0 * math.pi / cfg.angle_step)))
         self.angles = np.arange(n) * (2.0 * math.pi / n)
         self._max_gain = math.log((cfg.z_hit + cfg.z_rand) / cfg.z_rand)
+        self._fine_flat = np.ascontiguousarray(np.append(table.ravel(), 0.0))
+        self._fine_geo = (g.rows, g.cols, float(g.origin[0]), float(g.origin[1]), float(g.origin[2]))
 
     # -- conversions --------------------------------------------------------------------
     def _to_grid(self, pose_map: np.ndarray) -> tuple[int, int, int]:
@@ -238,17 +240,42 @@ class GlobalMatcher:
         a1, x1, y1, s1 = self._search(ox, oy, np.zeros((0, 3), dtype=np.int64), floor)
         if a1 < 0:
             return GlobalMatch(None, 0.0, 0.0, None, 0.0, 0.0, False, m)
-        pose = self._to_map(a1, x1, y1)
+        pose, r1 = self.refine(self._to_map(a1, x1, y1), pts)
         # The second candidate matters only when it comes within 2 * min_margin of the best:
         # searching above that bar prunes most of the map, and "none found" reads as that margin.
         floor2 = max(floor, s1 - 2.0 * cfg.min_margin / scale)
         a2, x2, y2, s2 = self._search(ox, oy, np.array([[a1, x1, y1]], dtype=np.int64), floor2)
-        second = self._to_map(a2, x2, y2) if a2 >= 0 else None
-        s2 = s2 if a2 >= 0 else floor2
+        second = None
+        if a2 >= 0:
+            second, r2 = self.refine(self._to_map(a2, x2, y2), pts)
+        else:
+            r2 = r1 - 2.0 * cfg.min_margin / scale
         fit = self.fit(pose, pts)
-        margin = (s1 - s2) * scale
+        s1, s2 = r1, min(r2, r1)
+        margin = min((s1 - s2) * scale, 2.0 * cfg.min_margin)
         unique = margin >= cfg.min_margin and fit >= cfg.min_fit
         return GlobalMatch(pose, s1 * scale, fit, second, s2 * scale, margin, bool(unique), m)
+
+    def refine(self, pose_map, pts: np.ndarray) -> tuple[np.ndarray, float]:
+        """The best pose ``(3,)`` near a lattice pose, on the map's own grid, and its raw score:
+        a search over ``+-`` one lattice cell and heading step with quarter steps, so that a
+        long-range point is not charged for the lattice's coarse heading."""
+        from toponav.localization._scan_match_kernels import score_poses
+
+        half_xy, half_th = self.resolution, float(self.angles[1] - self.angles[0]) if len(self.angles) > 1 else 0.0
+        ox = np.linspace(-half_xy, half_xy, 9)
+        ot = np.linspace(-half_th, half_th, 9)
+        gx, gy, gt = np.meshgrid(ox, ox, ot, indexing="ij")
+        p = np.asarray(pose_map, dtype=np.float64)
+        poses = np.ascontiguousarray(np.stack([p[0] + gx.ravel(), p[1] + gy.ravel(), p[2] + gt.ravel()], axis=1))
+        rows, cols, x0, y0, yaw0 = self._fine_geo
+        out = np.empty(len(poses))
+        score_poses(poses, np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1]), self._fine_flat,
+                    rows, cols, x0, y0, yaw0, 1.0 / self.grid.resolution, out)  # fmt: skip
+        k = int(np.argmax(out))
+        best = poses[k].copy()
+        best[2] = float(wrap_angle(best[2]))
+        return best, float(out[k])
 
     def better_than(self, points_base, pose_map) -> GlobalMatch | None:
         """A pose elsewhere (outside the exclusion zone of ``pose_map``) that beats ``pose_map``
@@ -348,7 +375,7 @@ class KeyframeEvidence:
         min_move: float = 0.5,
         min_turn: float = 0.5,
         max_beams: int = 180,
-        max_range: float = 12.0,
+        max_range: float = 20.0,
         local_keyframes: int = 6,
         local_resolution: float = 0.05,
     ) -> None:

@@ -55,8 +55,10 @@ STATE_NAMES = ("tracking", "uncertain", "lost")
 #: seen within two updates (intel, aces and csail scan every ~3 s), and a fit bar above what
 #: a locally settled wrong pose reaches on intel's clutter (0.65-0.8 with 0.2 m tolerance).
 LOG_CONFIDENCE = ConfidenceConfig(window=3, fit_tracking=0.8, fit_lost=0.5)
-#: The navigator's policy, and three updates in a row without ``tracking`` count as lost.
-LOG_RELOCALIZE = RelocalizeConfig(doubt_updates=3)
+#: The navigator's policy (global matching; a belief carried off is caught by the keyframe doubt
+#: test, so that updates without ``tracking`` need not count as lost: on freiburg-079, ten scans
+#: a second, three of them in clutter are no loss).
+LOG_RELOCALIZE = RelocalizeConfig()
 
 
 @dataclass(frozen=True)

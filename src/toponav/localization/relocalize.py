@@ -116,7 +116,7 @@ class RelocalizeConfig:
     tracking_particles: int = 2000
     doubt_updates: int = 0
     global_match: bool = True
-    match_keyframes: int = 16
+    match_keyframes: int = 24
     match_min_keyframes: int = 2
     match_confirmations: int = 2
     match_std: tuple[float, float, float] = (0.1, 0.1, 0.03)
@@ -291,6 +291,12 @@ class Relocalizer:
         self.localized = True
         self.events.append(RelocEvent(t, "matched"))
         return True
+
+    def reseed(self, t: float, *, global_: bool = False) -> None:
+        """Re-localize now (a caller that has its own reason to doubt the estimate: a robot that
+        cannot move, a plan into a wall): a local re-seed, or a global one (also when the last
+        re-seed was less than ``2 * reseed_timeout_s`` ago)."""
+        self._reseed(float(t), global_=global_)
 
     def _check_doubt(self, t: float) -> bool:
         """At a keyframe while localized: test the estimate against the recent keyframes (see

@@ -69,6 +69,78 @@ def _trajectory(grid: OccupancyGrid, pose: np.ndarray) -> tuple[np.ndarray, list
     return poses, [LaserScan(r, angles, 0.05, SCAN_RANGE) for r in ranges]
 
 
+def _shuttle(grid: OccupancyGrid, pose: np.ndarray) -> tuple[np.ndarray, list[LaserScan]]:
+    """``(80, 3)`` true poses driving 1 m forward and back either side of ``pose`` at 5 cm per
+    update (0.5 m/s at 10 Hz, a keyframe every 10 updates), and the exact scan from each."""
+    k = np.arange(80)
+    a = np.where(k < 40, -1.0 + 0.05 * k, 1.0 - 0.05 * (k - 40))
+    th = pose[2] + 0.05 * np.sin(2.0 * np.pi * k / 80)
+    poses = np.column_stack([pose[0] + a * np.cos(th), pose[1] + a * np.sin(th), th])
+    angles = np.linspace(-0.75 * np.pi, 0.75 * np.pi, SCAN_BEAMS)
+    ranges = Raycaster(grid).cast_poses(poses, angles, SCAN_RANGE)
+    return poses, [LaserScan(r, angles, 0.05, SCAN_RANGE) for r in ranges]
+
+
+def _relocalizer_row(grid, pose, particles: int, beams: int, size: str) -> Result:
+    """What the lost-and-found machinery (keyframes, the doubt test at each keyframe) adds to a
+    tracking filter's update while the robot drives: the same updates with and without it."""
+    from toponav.localization.global_match import GlobalMatcher
+    from toponav.localization.relocalize import RelocalizeConfig, Relocalizer
+
+    poses, scans = _shuttle(grid, pose)
+    n = len(poses)
+    matcher = GlobalMatcher(grid)
+
+    def make(with_reloc: bool):
+        f = _toponav_filter(grid, particles, beams, poses[0])
+        policy = RelocalizeConfig(tracking_particles=particles, global_match=True)
+        r = Relocalizer(f, policy, matcher)
+        r.start_at(0.0, poses[0], np.array(INIT_STD))
+        kk = [0]
+
+        def go():
+            kk[0] += 1
+            i = kk[0] % n
+            if with_reloc:
+                r.update(0.1 * kk[0], poses[i], scans[i])
+            else:
+                f.update(poses[i], scans[i])
+            f.estimate()
+
+        return go, r
+
+    (bare, _), (full, reloc) = make(False), make(True)
+    # Means over whole shuttles (a median would hide the updates that hold a keyframe), the
+    # two alternated and the best of three each: a loaded machine drifts between runs.
+    with threads(1):
+        for _ in range(n):
+            bare()
+            full()
+        t_bare = t_full = np.inf
+        for _ in range(3):
+            t_bare = min(t_bare, _mean_time(bare, 2 * n))
+            t_full = min(t_full, _mean_time(full, 2 * n))
+    extra = 100.0 * (t_full / t_bare - 1.0)
+    return absolute(
+        f"lost-and-found machinery while tracking (keyframes + doubt test) {size}, driving, 1 thread",
+        "% of an update",
+        extra,
+        "<= 20 %",
+        extra <= 20.0,
+        note=f"{len(reloc.evidence)} keyframes kept; state {reloc.state.value}; {int(reloc.localized)} localized",
+    )
+
+
+def _mean_time(fn, n: int) -> float:
+    """Mean wall time [s] of ``fn()`` over ``n`` calls."""
+    import time
+
+    t0 = time.perf_counter()
+    for _ in range(n):
+        fn()
+    return (time.perf_counter() - t0) / n
+
+
 def _toponav_filter(grid, particles, beams, pose, self_check: bool = True):
     cfg = MCLConfig(
         particles=particles, max_beams=beams, update_min_d=0.0, update_min_a=0.0, resample_ess_ratio=1.0,
@@ -218,6 +290,7 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
                     note=f"estimate {on_error() * 100:.0f} cm (on) and {off_error() * 100:.0f} cm (off) from the truth",
                 )
             )
+            out.append(_relocalizer_row(grid, pose, particles, beams, size))
         rate1 = evals / t_w1 / 1e6
         out.append(
             absolute(
