@@ -362,8 +362,10 @@ class KeyframeEvidence:
     so each keyframe is placed, relative to those before it, by matching its points against
     theirs (a small local map; the correlative
     :class:`~toponav.localization.scan_match.ScanMatcher` with the mapping front end's
-    settings), in the manner of a SLAM front end; a keyframe that fits nowhere near the
-    ones before it (the robot was carried) drops them. The placement is done when a cloud is
+    settings), in the manner of a SLAM front end; a keyframe of which less than
+    ``min_overlap`` of the points lands within 0.1 m of the points before it, at its best
+    placement, drops them (the robot was carried away: consecutive keyframes half a metre
+    apart overlap by 55-100 % on the logs, a carried robot's by a third). The placement is done when a cloud is
     asked for, so that keeping keyframes costs nothing while nobody matches. The cloud
     depends on the scans and odometry only, never on a pose estimate, so it stays true when
     the estimate is wrong.
@@ -378,6 +380,7 @@ class KeyframeEvidence:
         max_range: float = 20.0,
         local_keyframes: int = 6,
         local_resolution: float = 0.05,
+        min_overlap: float = 0.45,
     ) -> None:
         if size < 1 or max_beams < 1 or local_keyframes < 1 or not (
             max_range > 0 and min_move >= 0 and min_turn >= 0 and local_resolution > 0
@@ -394,6 +397,9 @@ class KeyframeEvidence:
         self.max_range = float(max_range)
         self.local_keyframes = int(local_keyframes)
         self.local_resolution = float(local_resolution)
+        if not 0.0 <= min_overlap <= 1.0:
+            raise ConfigError(f"KeyframeEvidence min_overlap must be in [0, 1], got {min_overlap!r}")
+        self.min_overlap = float(min_overlap)
         # (odom, points_base, placed pose in the evidence frame or None until placed)
         self._items: deque[list] = deque(maxlen=self.size)
         self.n_matched = 0
@@ -446,7 +452,7 @@ class KeyframeEvidence:
                 continue
             grid = _points_grid(local, self.local_resolution, MAPPING_MATCHER.search_xy + 1.0)
             res = ScanMatcher(grid, MAPPING_MATCHER).match(pred, pts)
-            if res.accepted:
+            if res.accepted and res.inlier_fraction >= self.min_overlap:
                 items[i][2] = res.pose
                 self.n_matched += 1
                 i += 1
