@@ -70,8 +70,10 @@ class MetricConfig:
         Augmented-MCL recovery (random particle injection) when the start pose is
         given; 0, 0 disables it, as in Nav2's defaults.
     global_recovery
-        ``(alpha_slow, alpha_fast)`` used instead when the start is unknown
-        (global localization), so that a wrong early mode can still be left.
+        ``(alpha_slow, alpha_fast)`` used instead when the start is unknown. Off: the global
+        matcher of the re-localization policy finds the robot and catches a wrong mode; random
+        particles injected for the rest of the run would let a look-alike cluster take the
+        estimate over while tracking (office-open: a 6.5 m jump 390 s after the start).
     stuck_timeout_s
         The task fails with ``stuck`` when the estimated position has not moved
         0.25 m for this long [s] (a deadlock: wrong localization against a wall,
@@ -133,7 +135,7 @@ class MetricConfig:
     max_planning_failures: int = 30
     recovery_alpha_slow: float = 0.0
     recovery_alpha_fast: float = 0.0
-    global_recovery: tuple[float, float] = (0.001, 0.1)
+    global_recovery: tuple[float, float] = (0.0, 0.0)
     converged_updates: int = 5
     global_particles: int = 30000
     stuck_timeout_s: float = 20.0
