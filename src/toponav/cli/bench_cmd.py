@@ -27,6 +27,8 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from toponav.cli.outputs import check_output_dir, check_output_file, check_seed
+
 bench_app = typer.Typer(
     help="Benchmarks: toponav's hot paths beside the libraries a user would otherwise pick.", no_args_is_help=True
 )
@@ -104,6 +106,8 @@ def perf(
     """Run the performance suite and print each figure beside its peer's, with the goals."""
     from toponav.eval.perf import goal_summary, results_markdown, run_suite
 
+    check_output_file(json_out, "--json")
+    check_output_file(markdown, "--markdown")
     profile = "tiny" if tiny else "quick" if quick else "full"
     names = [n.strip() for n in only.split(",") if n.strip()] if only else None
     with console.status("starting") as status:
@@ -163,6 +167,8 @@ def sketch(
 
     from toponav.eval.sketch_bench import SKETCHES, bench_worlds, run_sketch_bench
 
+    check_output_dir(out, "--out")
+    check_output_file(json_out, "--json")
     names = [w.strip() for w in worlds.split(",") if w.strip()] if worlds else None
     meths = [m.strip() for m in methods.split(",") if m.strip()]
     n_trials, n_paths = (2, 2) if quick else (trials, None)
@@ -276,6 +282,9 @@ def floorplan(
     from toponav.core.fileio import atomic_write_text
     from toponav.eval.floorplan_bench import DEFAULT_WORLDS, WORLDS, BenchConfig, run_bench, write_figures
 
+    check_seed(seed)
+    check_output_dir(out, "--out")
+    check_output_file(json_out, "--json")
     names = tuple(w.strip() for w in worlds.split(",") if w.strip()) if worlds else DEFAULT_WORLDS
     routes = None
     if quick:
@@ -394,6 +403,10 @@ def realmaps(
     from toponav.core.fileio import atomic_write_text
     from toponav.eval import realmaps as rm
 
+    check_seed(seed)
+    if not list_maps:
+        check_output_dir(out, "--out")
+        check_output_file(json_out, "--json")
     cfg = rm.RealMapsConfig(
         maps=_names(maps) if maps is not None else (rm.QUICK_MAPS if quick else None),
         methods=_names(methods) or (),

@@ -25,6 +25,7 @@ import typer
 import yaml
 from rich.console import Console
 
+from toponav.cli.outputs import check_output_file
 from toponav.core.errors import ConfigError
 
 build_app = typer.Typer(help="Build maps from priors (floor plans).", no_args_is_help=True)
@@ -89,6 +90,8 @@ def floorplan_cmd(
 
     if (resolution is None) == (scale_points is None):
         raise ConfigError("give the plan's scale with exactly one of --resolution and --scale-points")
+    for path, option in ((out, "--out"), (png, "--png"), (grid_out, "--grid-out"), (nav2_route, "--nav2-route")):
+        check_output_file(path, option)
     t0 = time.perf_counter()
     sp = _floats(scale_points, 5, "--scale-points") if scale_points is not None else None
     pl = read_places(places) if places is not None else {}
@@ -117,14 +120,14 @@ def floorplan_cmd(
         from toponav.io.ros_map import save_ros_map
 
         save_ros_map(g, grid_out)
-        console.print(f"plan grid: {grid_out}")
+        console.print(f"plan grid: {grid_out}", markup=False)
     if nav2_route is not None:
         from toponav.io.route_geojson import save_route_geojson
 
         save_route_geojson(tm, nav2_route)
-        console.print(f"route graph: {nav2_route}")
+        console.print(f"route graph: {nav2_route}", markup=False)
     if png is not None:
         from toponav.viz.topomap import render_topomap_png
 
         render_topomap_png(tm, g, png, title=f"{image.name}: {st['nodes']} nodes, {st['edges']} edges")
-        console.print(f"picture: {png}")
+        console.print(f"picture: {png}", markup=False)

@@ -28,6 +28,7 @@ from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from toponav.cli.outputs import check_output_file, check_seed
 from toponav.core.errors import ConfigError, MapFormatError
 from toponav.core.se2 import compose, inverse
 
@@ -120,6 +121,7 @@ def info_cmd(
     from toponav.core.fileio import atomic_write_text
     from toponav.io.rosbag import bag_topics, is_bag
 
+    check_output_file(json_out, "--json")
     doc: dict = {"path": str(log_path)}
     if log_path.exists() and is_bag(log_path):
         topics = bag_topics(log_path)
@@ -167,7 +169,7 @@ def info_cmd(
         )
     if json_out is not None:
         atomic_write_text(json_out, json.dumps(doc, indent=1) + "\n")
-        console.print(f"report: {json_out}")
+        console.print(f"report: {json_out}", markup=False)
 
 
 @log_app.command("map")
@@ -206,6 +208,9 @@ def map_cmd(
     from toponav.io.ros_map import save_ros_map
     from toponav.maps.log_mapping import LogMappingConfig, map_from_log
 
+    check_seed(seed)
+    for path, option in ((out, "--out"), (png, "--png"), (poses_out, "--poses-out")):
+        check_output_file(path, option)
     cfg = LogMappingConfig(resolution=resolution, max_range=max_range, free_cap=free_cap)
     if (odom_noise is not None or poses_out is not None) and not scan_match:
         raise ConfigError("--odom-noise and --poses-out: only with --scan-match")
@@ -246,7 +251,7 @@ def map_cmd(
         if P is None:
             P = log.reference if grid.meta["poses"] == "reference" else log.odom
         plot_log_map(grid, P, png, title=f"{log.name}: map from {grid.meta['poses']} poses")
-        console.print(f"picture: {png}")
+        console.print(f"picture: {png}", markup=False)
 
 
 def _scan_matched_map(log, cfg, noise, seed: int, report, poses_out: Path | None):
@@ -284,7 +289,7 @@ def _scan_matched_map(log, cfg, noise, seed: int, report, poses_out: Path | None
             for i in range(len(log))
         ]  # fmt: skip
         atomic_write_text(poses_out, json.dumps(doc, indent=1) + "\n")
-        console.print(f"poses: {poses_out}")
+        console.print(f"poses: {poses_out}", markup=False)
     return res.grid, res.poses
 
 
@@ -370,6 +375,9 @@ def localize_cmd(
 
     if starts is None and (start_times is not None or kidnap):
         raise ConfigError("--start-times and --kidnap: only with --starts K")
+    check_seed(seed)
+    check_output_file(json_out, "--json")
+    check_output_file(plot, "--plot")
     if starts is not None:
         if starts < 1:
             raise ConfigError(f"--starts: expected an integer >= 1, got {starts}")
@@ -430,7 +438,7 @@ def localize_cmd(
     doc = _json_safe({"summary": s, "log_report": log.report.to_dict(), "scans": result.records()})
     atomic_write_text(json_out, json.dumps(doc, indent=1, allow_nan=False) + "\n")
     console.print(_summary_table(s, log.name))
-    console.print(f"results: {json_out}")
+    console.print(f"results: {json_out}", markup=False)
     if plot is not None:
         from toponav.viz.logs import plot_localization
 
@@ -441,7 +449,7 @@ def localize_cmd(
         else:
             mode = f"tracking, odometry noise {noise[0]:g}/{noise[1]:g}"
         plot_localization(result, grid, plot, title=f"{log.name} on {map_path.name} ({mode}, {n} particles)")
-        console.print(f"plot: {plot}")
+        console.print(f"plot: {plot}", markup=False)
     raise typer.Exit(1 if s["diverged"] else 0)
 
 
@@ -567,7 +575,7 @@ def _lost_and_found(
         }
     )
     atomic_write_text(json_out, json.dumps(doc, indent=1, allow_nan=False) + "\n")
-    console.print(f"results: {json_out}")
+    console.print(f"results: {json_out}", markup=False)
     if plot is not None:
         from toponav.viz.logs import plot_relocalize_run
 
@@ -578,4 +586,4 @@ def _lost_and_found(
             title=f"{log.name}: global start at {pick.summary['start_time_s']:.0f} s"
             + (", kidnap" if pick.kidnap_scan is not None else ""),
         )
-        console.print(f"plot: {plot}")
+        console.print(f"plot: {plot}", markup=False)

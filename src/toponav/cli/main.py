@@ -1,11 +1,13 @@
 """The ``toponav`` command line.
 
-Every user mistake ends as one ``error: ...`` line on stderr and exit code 2;
+Every user mistake, unreadable input or unwritable output ends as one plain
+``error: ...`` line on stderr and exit code 2 (130 when interrupted, Ctrl-C);
 a run whose tasks did not all succeed exits 1.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -13,13 +15,46 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 import toponav
+from toponav.cli.outputs import check_output_dir, check_output_file, check_seed
+from toponav.core.config import MAX_TRIALS
 from toponav.core.errors import ToponavError
 
+
+class _Interrupted(BaseException):
+    """Ctrl-C reached a command; carried past click, which would turn it into a silent exit."""
+
+
+def _from_interrupt(err: BaseException) -> bool:
+    """True when ``err`` was raised while handling a KeyboardInterrupt (numba turns one into SystemError)."""
+    seen: set[int] = set()
+    e: BaseException | None = err
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return False
+
+
+class _Group(typer.core.TyperGroup):
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt:
+            raise _Interrupted() from None
+        except Exception as err:
+            if _from_interrupt(err):
+                raise _Interrupted() from None
+            raise
+
+
 app = typer.Typer(
+    cls=_Group,
     name="toponav",
     help="Robot navigation on maps that are not metrically right: run scenarios, compare methods.",
     no_args_is_help=True,
@@ -118,7 +153,16 @@ def run(
     json_out: Annotated[Path | None, typer.Option("--json", help="Write the results JSON here.")] = None,
     report: Annotated[Path | None, typer.Option(help="Write report.md, PNGs and results.json here.")] = None,
     workers: Annotated[int | None, typer.Option(help="Worker processes (default: all cores).")] = None,
-    seed: Annotated[int | None, typer.Option(help="First seed.")] = None,
+    seed: Annotated[int | None, typer.Option(help="First seed (>= 0).")] = None,
+    max_trials: Annotated[
+        int,
+        typer.Option(
+            "--max-trials",
+            help=f"Refuse runs of more trials than this (from --trials, the scenario's trials or seeds); "
+            f"raise it to run more [default: {MAX_TRIALS}].",
+            show_default=False,
+        ),
+    ] = MAX_TRIALS,
 ) -> None:
     """Run a scenario: every trial and task, with a summary table; exit 1 unless all tasks succeed."""
     from toponav.eval.report import write_report, write_results_json
@@ -126,15 +170,26 @@ def run(
 
     if workers is not None and workers < 1:
         raise ToponavError(f"--workers: expected >= 1, got {workers}")
-    sc = load_scenario(scenario).with_overrides(method=method, trials=trials, seed=seed)
+    if max_trials < 1:
+        raise ToponavError(f"--max-trials: expected >= 1, got {max_trials}")
+    if trials is not None and trials > max_trials:
+        raise ToponavError(
+            f"--trials {trials}: above the limit of {max_trials} trials; raise it with --max-trials {trials}"
+        )
+    check_seed(seed)
+    check_output_file(json_out, "--json")
+    check_output_dir(report, "--report")
+    sc = load_scenario(scenario, max_trials=max_trials).with_overrides(
+        method=method, trials=trials, seed=seed, max_trials=max_trials
+    )
     result = _run_with_progress(sc, workers)
     console.print(_summary_table(result))
     if json_out is not None:
         write_results_json(result, json_out)
-        console.print(f"results: {json_out}")
+        console.print(f"results: {escape(str(json_out))}")
     if report is not None:
         write_report(result, report)
-        console.print(f"report: {report / 'report.md'}")
+        console.print(f"report: {escape(str(report / 'report.md'))}")
     s = result.summary()
     raise typer.Exit(0 if s["succeeded"] == s["tasks"] else 1)
 
@@ -149,6 +204,7 @@ def demo(
     from toponav.eval.scenario import load_scenario
     from toponav.sim.worlds import world_path
 
+    check_output_dir(out, "--out")
     t0 = time.perf_counter()
     path = world_path(DEMO_WORLD) / DEMO_SCENARIO
     sc = load_scenario(path)
@@ -160,8 +216,9 @@ def demo(
     console.print(_summary_table(result))
     write_report(result, out)
     console.print(
-        f"report: [green]{out / 'report.md'}[/green], trajectories: {out}/trajectory_seed*.png, "
-        f"results: {out / 'results.json'}  ({time.perf_counter() - t0:.1f} s)"
+        f"report: [green]{escape(str(out / 'report.md'))}[/green], "
+        f"trajectories: {escape(str(out))}/trajectory_seed*.png, "
+        f"results: {escape(str(out / 'results.json'))}  ({time.perf_counter() - t0:.1f} s)"
     )
     s = result.summary()
     raise typer.Exit(0 if s["succeeded"] == s["tasks"] else 1)
@@ -188,27 +245,54 @@ def worlds_export(
     """Write a bundled world as ROS map files (world, plan), places.yaml and scenario.yaml."""
     from toponav.sim.worlds import export_world
 
+    check_output_dir(dest, "DEST")
     scenario = export_world(name, dest)
     for p in sorted(scenario.parent.iterdir()):
-        console.print(str(p))
-    console.print(f"run it with: toponav run {scenario}")
+        console.print(str(p), markup=False, highlight=False)
+    console.print(f"run it with: toponav run {scenario}", markup=False, highlight=False)
+
+
+def _one_line(text: str) -> str:
+    return " ".join(part.strip() for part in str(text).splitlines() if part.strip())
+
+
+def _os_error_text(err: OSError) -> str:
+    reason = err.strerror or str(err)
+    if err.filename is None:
+        return reason
+    name = os.fsdecode(err.filename)
+    if err.filename2 is not None:
+        name = f"{name} -> {os.fsdecode(err.filename2)}"
+    return f"{name}: {reason}"
+
+
+def print_error(message: str) -> None:
+    """Write one ``error: ...`` line to stderr: plain text, never rich markup (paths may hold ``[...]``)."""
+    label = "\x1b[31merror:\x1b[0m" if sys.stderr.isatty() and not os.environ.get("NO_COLOR") else "error:"
+    sys.stderr.write(f"{label} {_one_line(message)}\n")
+    sys.stderr.flush()
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: run the app, turning toponav errors into one clear line.
+    """Entry point: run the app, turning errors into one clear line.
 
-    Returns the exit code: 0 success, 1 some tasks failed, 2 bad input.
+    Returns the exit code: 0 success, 1 some tasks failed, 2 bad input or an
+    output that cannot be written (any toponav error or ``OSError``), 130
+    interrupted (Ctrl-C).
     """
     try:
         app(args=argv, prog_name="toponav", standalone_mode=True)
     except ToponavError as err:
-        err_console.print(f"[red]error:[/red] {err}", highlight=False, soft_wrap=True)
+        print_error(str(err) or type(err).__name__)
+        return 2
+    except OSError as err:
+        print_error(_os_error_text(err))
         return 2
     except SystemExit as ex:
         code = ex.code
         return code if isinstance(code, int) else (0 if code is None else 2)
-    except KeyboardInterrupt:
-        err_console.print("aborted")
+    except (KeyboardInterrupt, _Interrupted):
+        print_error("interrupted")
         return 130
     return 0
 

@@ -22,6 +22,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from toponav.cli.outputs import check_output_file
 from toponav.core.errors import MapFormatError, UnknownName, UnknownPlace
 
 route_app = typer.Typer(help="Topological maps as Nav2 route graphs, and routes on them.", no_args_is_help=True)
@@ -54,10 +55,13 @@ def export_cmd(
     """Write a topological map as a Nav2 Route Server graph (GeoJSON)."""
     from toponav.io.route_geojson import save_route_geojson
 
+    check_output_file(out, "--out")
     m = load_topomap(map_path)
     save_route_geojson(m, out)
     arcs = m.number_of_edges * (1 if m.directed else 2)
-    console.print(f"route graph: [green]{out}[/green]  {len(m)} nodes, {arcs} one-way edges ({_summary(m)})")
+    console.print(
+        f"route graph: [green]{escape(str(out))}[/green]  {len(m)} nodes, {arcs} one-way edges ({_summary(m)})"
+    )
 
 
 @route_app.command("import")
@@ -70,9 +74,10 @@ def import_cmd(
 
     if not graph.exists():
         raise MapFormatError(f"{graph}: no such route graph")
+    check_output_file(out, "--out")
     m = load_route_geojson(graph)
     m.save(out)
-    console.print(f"map: [green]{out}[/green]  {_summary(m)}")
+    console.print(f"map: [green]{escape(str(out))}[/green]  {_summary(m)}")
 
 
 def _resolve(m, ref: str, option: str) -> str:
@@ -100,6 +105,7 @@ def plan_cmd(
     from toponav.core.fileio import atomic_write_text
     from toponav.planning.route import EDGE_COSTS, plan_route
 
+    check_output_file(json_out, "--json")
     m = load_topomap(map_path)
     try:
         EDGE_COSTS.get(cost)
@@ -109,7 +115,7 @@ def plan_cmd(
     try:
         r = plan_route(m, s, g, cost=cost)
     except NoRoute as err:
-        console.print(f"[red]no route:[/red] {err}")
+        console.print(f"[red]no route:[/red] {escape(str(err))}")
         raise typer.Exit(1) from None
     names = [m.node(n).name or n for n in r.nodes]
     table = Table(title=f"{start} -> {goal} on {map_path.name}")
@@ -136,4 +142,4 @@ def plan_cmd(
             "path": r.path.tolist(),
         }
         atomic_write_text(json_out, json.dumps(doc, indent=1) + "\n")
-        console.print(f"route: {json_out}")
+        console.print(f"route: {escape(str(json_out))}")

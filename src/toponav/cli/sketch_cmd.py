@@ -22,6 +22,7 @@ import typer
 import yaml
 from rich.console import Console
 
+from toponav.cli.outputs import check_output_dir, check_output_file, check_seed
 from toponav.core.errors import ConfigError, ToponavError
 
 sketch_app = typer.Typer(help="Sketch maps: import drawings, synthesise sketches of a world.", no_args_is_help=True)
@@ -46,6 +47,8 @@ def import_cmd(
     from toponav.io.ros_map import save_ros_map
     from toponav.maps.sketch import dominant_direction, import_sketch
 
+    check_output_file(out, "--out")
+    check_output_file(png, "--png")
     grid = import_sketch(image, approx_resolution)
     save_ros_map(grid, out)
     try:
@@ -62,7 +65,7 @@ def import_cmd(
         from toponav.viz.maps import render_grid_png
 
         render_grid_png(grid, png, title=f"{image.name} as a sketch map")
-        console.print(f"picture: {png}")
+        console.print(f"picture: {png}", markup=False)
 
 
 def _read_places(path: Path) -> dict[str, tuple[float, float]]:
@@ -111,6 +114,8 @@ def synth_cmd(
 
     if quality not in QUALITIES:
         raise ConfigError(f"--quality: expected one of {', '.join(QUALITIES)}, got {quality!r}")
+    check_seed(seed)
+    check_output_dir(out, "--out")
     grid = load_ros_map(world)
     wall_grid = load_ros_map(walls) if walls is not None else None
     places_path = places if places is not None else world.parent / "places.yaml"
@@ -152,5 +157,5 @@ def synth_cmd(
             places={n: np.asarray(v["prior"]) for n, v in doc["places"].items()},
             title=f"sketch ({quality}, seed {seed})",
         )
-        console.print(f"picture: {out / 'sketch.png'}")
-    console.print(f"run it with: toponav run {scenario}")
+        console.print(f"picture: {out / 'sketch.png'}", markup=False)
+    console.print(f"run it with: toponav run {scenario}", markup=False)

@@ -40,6 +40,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from toponav.cli.outputs import check_output_dir, check_output_file, check_seed
 from toponav.core.errors import ConfigError, MapFormatError, ToponavError
 from toponav.core.fileio import atomic_path, atomic_write_text
 
@@ -229,6 +230,8 @@ def record_cmd(
     from toponav.eval.scenario import load_scenario
     from toponav.sim.world import World
 
+    check_seed(seed)
+    check_output_dir(out, "--out")
     sc = load_scenario(scenario)
     if legs is not None:
         if legs < 1:
@@ -252,7 +255,7 @@ def record_cmd(
         meta = {"scenario": sc.name, "drive": name, "seed": sd, "every": every, "lighting": lt,
                 "camera": _spec_dict(sp), "frames": len(poses)}  # fmt: skip
         record_drive(out / name, poses, sp, world, sd, meta)
-        console.print(f"{name}: {len(poses)} frames -> {out / name}")
+        console.print(f"{name}: {len(poses)} frames -> {out / name}", markup=False)
     length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
     dataset = {"scenario": sc.name, "route_length_m": round(length, 2), "every": every,
                "reference": "reference", "queries": [d[0] for d in drives[1:]]}  # fmt: skip
@@ -277,6 +280,8 @@ def retrieval_cmd(
     from toponav.vision.evaluation import QuerySet, RetrievalConfig, evaluate_retrieval
     from toponav.vision.features import FeatureConfig, FeatureExtractor
 
+    check_seed(seed)
+    check_output_file(json_out, "--json")
     ds_file = folder / "dataset.json"
     if not ds_file.is_file():
         raise MapFormatError(f"{folder}: not a recorded dataset (no dataset.json)")
@@ -327,7 +332,7 @@ def retrieval_cmd(
         doc = {"dataset": str(folder), "scenario": ds.get("scenario"), "features": features, "radius_m": radius,
                "n_reference": len(ref_images), "results": rows}  # fmt: skip
         atomic_write_text(json_out, json.dumps(doc, indent=2) + "\n")
-        console.print(f"results -> {json_out}")
+        console.print(f"results -> {json_out}", markup=False)
 
 
 __all__ = ["ToponavError", "drive_poses", "read_drive", "record_drive", "route_path", "vision_app"]

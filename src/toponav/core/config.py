@@ -6,6 +6,10 @@ from typing import Any
 
 from toponav.core.errors import ConfigError
 
+MAX_TRIALS = 10_000
+"""Default bound on the trials of one run (a typo'd ``--trials`` should not fill the memory);
+``toponav run --max-trials N`` lifts it."""
+
 
 def nested_config(owner: Any, name: str, cls: type) -> None:
     """In a frozen dataclass's ``__post_init__``: make field ``name`` a ``cls`` instance.

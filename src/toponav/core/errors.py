@@ -45,3 +45,7 @@ class NoRoute(ToponavError):
 
 class LocalizationLost(ToponavError):
     """The localizer cannot tell where the robot is."""
+
+
+class OutputError(ToponavError):
+    """An output path cannot be written: its folder is missing or read-only, or it names a folder."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import signal
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -246,8 +247,26 @@ def _init_worker(scenario: Scenario) -> None:
 
     # Trials are the unit of parallelism; threads inside a worker would only oversubscribe.
     numba.set_num_threads(1)
+    # Ctrl-C reaches the whole process group: the parent alone handles it (and stops the
+    # workers), so the workers do not each print a traceback.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _WORKER_SCENARIO = scenario
     _WORKER_WORLD = World(scenario.world)
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Stop now (Ctrl-C, an error): drop the queued trials and end the running ones.
+
+    ``shutdown(wait=True)`` would first finish every submitted trial.
+    """
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in procs:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in procs:
+        proc.join(timeout=5)
+    pool.shutdown(wait=True)  # the manager thread sees the ended workers and releases the queues
 
 
 def _run_in_worker(seed: int) -> TrialResult:
@@ -333,13 +352,18 @@ def run_scenario(
         # the parent's thread pool does not survive a fork.
         warm_up(scenario)
         ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
-        with ProcessPoolExecutor(
+        pool = ProcessPoolExecutor(
             max_workers=n_workers, mp_context=ctx, initializer=_init_worker, initargs=(scenario,)
-        ) as pool:
+        )
+        try:
             futures = {pool.submit(_run_in_worker, s): s for s in seeds}
             for fut in as_completed(futures):
                 res = fut.result()
                 results[futures[fut]] = res
                 if on_trial:
                     on_trial(res)
+        except BaseException:
+            _stop_pool(pool)
+            raise
+        pool.shutdown(wait=True)
     return RunResult(scenario, [results[s] for s in seeds])

@@ -17,6 +17,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 from scipy import ndimage
 
+from toponav.core.config import MAX_TRIALS
 from toponav.core.errors import ConfigError, MapFormatError, ScenarioError, ToponavError
 from toponav.core.types import CameraSpec, LidarSpec, LightingSpec, RobotSpec
 from toponav.io.ros_map import load_ros_map
@@ -201,11 +202,23 @@ class ScenarioModel(_Model):
     faults: FaultsModel = FaultsModel()
     description: str = ""
 
+    @field_validator("seeds")
+    @classmethod
+    def _seeds_valid(cls, v):
+        if v is None:
+            return v
+        if not v:
+            raise ValueError("expected at least one seed (leave `seeds` out to run seeds 0..trials-1)")
+        negative = [s for s in v if s < 0]
+        if negative:
+            raise ValueError(f"seeds must be >= 0, got {negative[0]}")
+        return v
+
 
 def _format_validation_error(path: Path, err: ValidationError) -> str:
     first = err.errors()[0]
     loc = ".".join(str(p) for p in first["loc"]) or "(top level)"
-    msg = first["msg"]
+    msg = first["msg"].removeprefix("Value error, ")
     if first["type"] == "missing":
         msg = "required field is missing"
     elif first["type"] == "extra_forbidden":
@@ -275,14 +288,22 @@ class Scenario:
         trials: int | None = None,
         seed: int | None = None,
         params: dict[str, Any] | None = None,
+        max_trials: int = MAX_TRIALS,
     ) -> Scenario:
-        """A copy with the CLI's overrides: method, number of trials, first seed, params."""
+        """A copy with the CLI's overrides: method, number of trials, first seed, params.
+
+        More than ``max_trials`` trials, or a negative seed, is a :class:`ScenarioError`.
+        """
         seeds = self.seeds
         if trials is not None or seed is not None:
             n = trials if trials is not None else len(seeds)
             first = seed if seed is not None else (seeds[0] if seeds else 0)
             if n < 1:
                 raise ScenarioError(f"{self.path}: trials: expected >= 1, got {n}")
+            if n > max_trials:
+                raise ScenarioError(f"{self.path}: trials: {_too_many(n, max_trials)}")
+            if first < 0:
+                raise ScenarioError(f"{self.path}: seed: expected a seed >= 0, got {first}")
             seeds = tuple(range(first, first + n))
         new_method = method or self.method
         if new_method not in NAVIGATORS:
@@ -292,6 +313,10 @@ class Scenario:
             new_params = {}
         _check_method(new_method, new_params, self.prior.kind, self.path)
         return replace(self, method=new_method, seeds=seeds, params=new_params)
+
+
+def _too_many(n: int, max_trials: int) -> str:
+    return f"{n} trials is above the limit of {max_trials}; raise it with `toponav run --max-trials {n}`"
 
 
 def _check_method(method: str, params: dict[str, Any], prior_kind: str, path: Path) -> None:
@@ -357,8 +382,8 @@ def _check_sketch_connects(
             )
 
 
-def load_scenario(path: str | Path, *, check_places: bool = True) -> Scenario:
-    """Read, validate and load a scenario YAML file.
+def load_scenario(path: str | Path, *, check_places: bool = True, max_trials: int = MAX_TRIALS) -> Scenario:
+    """Read, validate and load a scenario YAML file (at most ``max_trials`` trials).
 
     Raises
     ------
@@ -382,11 +407,16 @@ def load_scenario(path: str | Path, *, check_places: bool = True) -> Scenario:
         model = ScenarioModel.model_validate(raw)
     except ValidationError as err:
         raise ScenarioError(_format_validation_error(path, err)) from None
-    return scenario_from_model(model, path, check_places=check_places)
+    return scenario_from_model(model, path, check_places=check_places, max_trials=max_trials)
 
 
-def scenario_from_model(model: ScenarioModel, path: Path, *, check_places: bool = True) -> Scenario:
+def scenario_from_model(
+    model: ScenarioModel, path: Path, *, check_places: bool = True, max_trials: int = MAX_TRIALS
+) -> Scenario:
     """Resolve a validated model into a :class:`Scenario` (loads the maps)."""
+    n_trials = len(model.seeds) if model.seeds else model.trials
+    if n_trials > max_trials:
+        raise ScenarioError(f"{path}: {'seeds' if model.seeds else 'trials'}: {_too_many(n_trials, max_trials)}")
     base = path.parent
     world_path = _resolve(base, model.world.map)
     world = _load_map(world_path, "world.map", path)
@@ -493,6 +523,7 @@ def scenario_from_model(model: ScenarioModel, path: Path, *, check_places: bool 
 
 
 __all__ = [
+    "MAX_TRIALS",
     "PRIOR_KINDS",
     "Place",
     "Scenario",
