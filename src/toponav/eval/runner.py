@@ -347,11 +347,14 @@ def run_scenario(
             if on_trial:
                 on_trial(res)
     else:
-        # Compile every numba kernel once here, so forked workers inherit them instead of
-        # each compiling its own copy. Workers run numba single-threaded (see _init_worker):
-        # the parent's thread pool does not survive a fork.
+        # Compile every numba kernel once here (into numba's on-disk cache, which the workers
+        # load instead of each compiling its own copy). Workers start from a fork server, not
+        # a fork of this process: the warm-up may have started the OpenMP thread pool of a
+        # parallel kernel (a global start weighs 30 000 particles), and GNU OpenMP aborts a
+        # process forked after that. Workers run numba single-threaded (see _init_worker).
         warm_up(scenario)
-        ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
+        methods = mp.get_all_start_methods()
+        ctx = mp.get_context("forkserver") if "forkserver" in methods else mp.get_context("spawn")
         pool = ProcessPoolExecutor(
             max_workers=n_workers, mp_context=ctx, initializer=_init_worker, initargs=(scenario,)
         )
