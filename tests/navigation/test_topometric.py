@@ -99,3 +99,27 @@ def test_topomap_from_the_plan_or_from_a_file(tmp_path):
     node, rel = nav.hybrid_state()
     assert node == loaded.place("lobby")
     assert np.hypot(*rel[:2]) < 0.5
+
+
+def test_the_hybrid_state_says_tracking_and_notices_a_wrong_pose(tmp_path):
+    """The same states as MCL: ``tracking`` on the way, not ``tracking`` soon after the hybrid
+    state is moved 3 m off (the scan no longer fits the plan there)."""
+    from toponav.eval.runner import World, spawn_rngs
+    from toponav.sim.simulator import Simulator
+
+    sc = load_scenario(_scenario(tmp_path))
+    sim_rng, nav_rng = spawn_rngs(0, 2)
+    sim = Simulator(World(sc.world), sc.robot, sc.start_world, sim_rng, dt=sc.dt, people=sc.people)
+    nav = make_navigator("topometric", sc.robot, None, nav_rng)
+    nav.reset(sc.prior, sc.start_hint, sc.goal(sc.tasks[0]))
+    states = []
+    for _ in range(150):
+        sim.step(nav.step(sim.observe()))
+        states.append(nav.localizer_state())
+    assert states.count("tracking") > 0.7 * len(states)
+    nav._T_map_odom = nav._T_map_odom + np.array([0.0, 3.0, 0.0])  # the belief carried 3 m
+    after = []
+    for _ in range(30):
+        sim.step(nav.step(sim.observe()))
+        after.append(nav.localizer_state())
+    assert "tracking" not in after[10:], after

@@ -117,6 +117,11 @@ class Navigator(abc.ABC):
         """The navigator's belief of ``T_map_base`` ``(3,)``, or None if it keeps none."""
         return None
 
+    def localizer_state(self) -> str | None:
+        """``tracking``, ``uncertain`` or ``lost`` (:class:`~toponav.localization.confidence.LocalizerState`):
+        the localizer's own verdict on :meth:`estimate`; None when the method keeps no estimate."""
+        return None
+
     def telemetry(self) -> dict[str, Any]:
         """Inspectable internals for plots (particles, current path, ...): arrays allowed."""
         return {}

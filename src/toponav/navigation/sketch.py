@@ -450,6 +450,10 @@ class SketchNavigator(Navigator):
             return {}
         return {"scale_a": float(self._est[3]), "scale_b": float(self._est[4])}
 
+    def localizer_state(self) -> str | None:
+        """The scale MCL's verdict (``tracking`` / ``uncertain`` / ``lost``); None before reset."""
+        return None if self._mcl is None else self._mcl.state.value
+
     def telemetry(self) -> dict:
         out: dict = {"direction": self.direction}
         if self._mcl is not None:

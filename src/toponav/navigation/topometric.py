@@ -39,7 +39,8 @@ from toponav.core.config import nested_config
 from toponav.core.errors import ConfigError, NoRoute
 from toponav.core.se2 import compose, distance, inverse, relative, transform_points, wrap_angle
 from toponav.core.types import Command, NavState, NavStatus, Observation, RobotSpec
-from toponav.localization.scan_match import ScanEvidence, ScanMatcher, ScanMatcherConfig
+from toponav.localization.confidence import ConfidenceMonitor, scan_fit
+from toponav.localization.scan_match import ScanEvidence, ScanMatcher, ScanMatcherConfig, scan_points_base
 from toponav.localization.wall_heading import WallHeadingConfig, plan_wall_direction, scan_heading_offset
 from toponav.navigation.base import Goal, Navigator, Prior, StartHint, StuckWatchdog, register_navigator
 from toponav.planning.exits import ExitConfig, ExitPoint, detect_exits, exit_costs
@@ -136,6 +137,10 @@ class TopometricConfig:
         row inside node regions find less than ``lost_inlier_fraction`` of
         the points on the plan's walls at the estimate; it then
         re-localizes and replans as after a failure (without backing off).
+    state_spread0, state_drift
+        The hybrid state's spread for its ``tracking`` / ``uncertain`` / ``lost`` state (the
+        thresholds of :class:`~toponav.localization.confidence.ConfidenceConfig`): ``state_spread0``
+        [m] plus ``state_drift`` times the distance [m] driven since the last accepted scan match.
     wall_heading_correction
         Between matches, correct the heading by the directions of the
         straight runs in the scan against the plan's wall direction (modulo
@@ -184,6 +189,8 @@ class TopometricConfig:
     recover_after_failure: bool = True
     lost_inlier_fraction: float = 0.15
     lost_matches: int = 10
+    state_spread0: float = 0.1
+    state_drift: float = 0.05
     relocalize: ScanMatcherConfig = ScanMatcherConfig(
         search_xy=1.5,
         search_theta=0.35,
@@ -205,10 +212,13 @@ class TopometricConfig:
             "max_exit_cost", "max_exit_distance", "final_approach", "goal_tolerance", "stuck_timeout_s",
             "recovery_after_s", "recovery_gain", "visit_cell", "visit_full_s", "backoff_after_s", "backoff_s",
             "backoff_speed", "detour_after_s", "detour_period_s", "detour_carrot", "detour_gain", "detour_max_s",
+            "state_spread0",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and v > 0 and math.isfinite(v)):
                 raise ConfigError(f"{name} must be positive, got {v!r}")
+        if not (isinstance(self.state_drift, int | float) and 0 <= self.state_drift < math.inf):
+            raise ConfigError(f"state_drift must be >= 0, got {self.state_drift!r}")
         if not self.min_exit_distance >= 0:
             raise ConfigError(f"min_exit_distance must be >= 0, got {self.min_exit_distance!r}")
         if not (isinstance(self.visit_weight, int | float) and self.visit_weight >= 0):
@@ -274,6 +284,9 @@ class TopometricNavigator(Navigator):
         self.topomap: TopoMap | None = None
         self._matcher: ScanMatcher | None = None
         self._evidence = ScanEvidence(config.evidence_scans, max_range=robot.lidar.max_range * 0.8)
+        self._monitor = ConfidenceMonitor()
+        self._since_match = 0.0
+        self._state_odom: np.ndarray | None = None
         self._T_map_odom = np.zeros(3)
         self._odom_seen = False
         self._est: np.ndarray | None = None
@@ -350,6 +363,9 @@ class TopometricNavigator(Navigator):
         self._odom_seen = False
         self._est = self._start_pose.copy()
         self._evidence.clear()
+        self._monitor.reset()
+        self._since_match = 0.0
+        self._state_odom: np.ndarray | None = None
         self._last_cmd = Command()
         self._prev_node = self.topomap.nearest_node(self._est[:2])
         self._reset_counters()
@@ -548,6 +564,7 @@ class TopometricNavigator(Navigator):
             if self._memory is not None:
                 self._memory.add_scan(odom, obs.scan)
             est = self._correct_heading(obs.scan, odom, est)
+            self._judge_state(obs.scan, odom, est)
         if self._matcher is None or len(self._evidence) < cfg.evidence_scans:
             return est
         if obs.t - self._last_match_t < cfg.match_period_s - 1e-9:
@@ -572,8 +589,28 @@ class TopometricNavigator(Navigator):
             return est
         self._lost_count = 0
         self._matches += 1
+        self._since_match = 0.0
         self._T_map_odom = compose(res.pose, inverse(odom_last))
         return compose(self._T_map_odom, odom)
+
+    def _judge_state(self, scan, odom: np.ndarray, est: np.ndarray) -> None:
+        """The hybrid state's confidence (the states of MCL): the scan fit against the plan at the
+        estimate, and as spread the drift the odometry may have gathered since the last accepted
+        match (``state_drift`` of the distance driven, from ``state_spread0``)."""
+        cfg = self.config
+        if self._state_odom is not None:
+            self._since_match += float(math.hypot(*(odom[:2] - self._state_odom[:2])))
+        self._state_odom = np.asarray(odom, dtype=np.float64).copy()
+        if self._matcher is None:
+            return
+        pts = scan_points_base(scan, 90, self.robot.lidar.max_range * 0.8)
+        fit = scan_fit(self._matcher.field, est, pts, self._monitor.config.fit_tolerance)
+        self._monitor.update(fit, cfg.state_spread0 + cfg.state_drift * self._since_match)
+
+    def localizer_state(self) -> str | None:
+        """``tracking`` / ``uncertain`` / ``lost`` of the hybrid state (see ``_judge_state``); None
+        before reset."""
+        return None if self._est is None else self._monitor.state.value
 
     def _correct_heading(self, scan, odom: np.ndarray, est: np.ndarray) -> np.ndarray:
         """Turn the estimate about its position by a share of the wall-direction heading error."""
