@@ -123,3 +123,25 @@ def test_the_hybrid_state_says_tracking_and_notices_a_wrong_pose(tmp_path):
         sim.step(nav.step(sim.observe()))
         after.append(nav.localizer_state())
     assert "tracking" not in after[10:], after
+
+
+def test_global_matching_over_the_plan_puts_a_shifted_estimate_back(tmp_path):
+    """The recovery after a failure and the check on arrival: keyframes of the last metres matched
+    over the whole plan move an estimate that is 1.5 m off back to the robot."""
+    from toponav.eval.runner import World, spawn_rngs
+    from toponav.sim.simulator import Simulator
+
+    sc = load_scenario(_scenario(tmp_path))
+    sim_rng, nav_rng = spawn_rngs(0, 2)
+    sim = Simulator(World(sc.world), sc.robot, sc.start_world, sim_rng, dt=sc.dt, people=sc.people)
+    nav = make_navigator("topometric", sc.robot, None, nav_rng)
+    nav.reset(sc.prior, sc.start_hint, sc.goal(sc.tasks[0]))
+    for _ in range(300):  # 30 s: past the lobby's look-alike stretch of corridor
+        sim.step(nav.step(sim.observe()))
+    assert len(nav._keyframes) >= 2
+    obs = sim.observe()
+    truth = sim.truth
+    nav._T_map_odom = nav._T_map_odom + np.array([1.5, 0.0, 0.0])
+    assert nav._global_relocalize(np.asarray(obs.odom, dtype=float))
+    assert np.hypot(*(nav.estimate()[:2] - truth[:2])) < 0.3
+    assert not nav._global_relocalize(np.asarray(obs.odom, dtype=float))  # now where the plan says

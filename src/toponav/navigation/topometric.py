@@ -40,6 +40,7 @@ from toponav.core.errors import ConfigError, NoRoute
 from toponav.core.se2 import compose, distance, inverse, relative, transform_points, wrap_angle
 from toponav.core.types import Command, NavState, NavStatus, Observation, RobotSpec
 from toponav.localization.confidence import ConfidenceMonitor, scan_fit
+from toponav.localization.global_match import GlobalMatcher, KeyframeEvidence
 from toponav.localization.scan_match import ScanEvidence, ScanMatcher, ScanMatcherConfig, scan_points_base
 from toponav.localization.wall_heading import WallHeadingConfig, plan_wall_direction, scan_heading_offset
 from toponav.navigation.base import Goal, Navigator, Prior, StartHint, StuckWatchdog, register_navigator
@@ -137,6 +138,12 @@ class TopometricConfig:
         row inside node regions find less than ``lost_inlier_fraction`` of
         the points on the plan's walls at the estimate; it then
         re-localizes and replans as after a failure (without backing off).
+    global_recovery
+        After a failed task, first match the keyframes of the last metres over the whole plan
+        (:class:`~toponav.localization.global_match.GlobalMatcher`) and take a unique match that
+        puts the robot elsewhere; then the wide local match. The same check runs once when the
+        estimate reaches a goal: a unique match more than ``arrival_shift`` [m] away moves the
+        estimate (the hybrid state believed it had arrived 1-2 m off) and the robot goes on.
     state_spread0, state_drift
         The hybrid state's spread for its ``tracking`` / ``uncertain`` / ``lost`` state (the
         thresholds of :class:`~toponav.localization.confidence.ConfidenceConfig`): ``state_spread0``
@@ -191,6 +198,8 @@ class TopometricConfig:
     lost_matches: int = 10
     state_spread0: float = 0.1
     state_drift: float = 0.05
+    global_recovery: bool = True
+    arrival_shift: float = 0.3
     relocalize: ScanMatcherConfig = ScanMatcherConfig(
         search_xy=1.5,
         search_theta=0.35,
@@ -212,7 +221,7 @@ class TopometricConfig:
             "max_exit_cost", "max_exit_distance", "final_approach", "goal_tolerance", "stuck_timeout_s",
             "recovery_after_s", "recovery_gain", "visit_cell", "visit_full_s", "backoff_after_s", "backoff_s",
             "backoff_speed", "detour_after_s", "detour_period_s", "detour_carrot", "detour_gain", "detour_max_s",
-            "state_spread0",
+            "state_spread0", "arrival_shift",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and v > 0 and math.isfinite(v)):
@@ -287,6 +296,9 @@ class TopometricNavigator(Navigator):
         self._monitor = ConfidenceMonitor()
         self._since_match = 0.0
         self._state_odom: np.ndarray | None = None
+        self._keyframes = KeyframeEvidence(max_range=robot.lidar.max_range * 0.8)
+        self._global: GlobalMatcher | None = None
+        self._prior_grid = None
         self._T_map_odom = np.zeros(3)
         self._odom_seen = False
         self._est: np.ndarray | None = None
@@ -309,6 +321,7 @@ class TopometricNavigator(Navigator):
         self._detour_steps = 0
         self._recoveries_after_failure = 0
         self._relocalized = 0
+        self._global_fixes = 0
         self._recover_pending = False
         self._recover_backoff = True
         self._lost_count = 0
@@ -363,6 +376,10 @@ class TopometricNavigator(Navigator):
         self._odom_seen = False
         self._est = self._start_pose.copy()
         self._evidence.clear()
+        self._keyframes.clear()
+        if prior.grid is not self._prior_grid:
+            self._global = None
+        self._prior_grid = prior.grid
         self._monitor.reset()
         self._since_match = 0.0
         self._state_odom: np.ndarray | None = None
@@ -390,6 +407,7 @@ class TopometricNavigator(Navigator):
             self._recoveries_after_failure += 1
         self._goal = goal
         self._status = NavStatus.running()
+        self._arrival_checked = False
         self._watchdog.reset()
         self._best_progress = -np.inf
         self._recovery_until = None
@@ -438,6 +456,13 @@ class TopometricNavigator(Navigator):
 
         goal = self._goal.position
         d_goal = float(distance(est, goal))
+        if d_goal <= self.config.goal_tolerance and not self._arrival_checked:
+            # Before saying "arrived": does the plan put the last metres' keyframes elsewhere?
+            self._arrival_checked = True
+            if self._global_relocalize(odom, min_shift=self.config.arrival_shift):
+                est = self._est
+                d_goal = float(distance(est, goal))
+                self._plan_route()
         if d_goal <= self.config.goal_tolerance:
             self._status = NavStatus.succeeded()
             return self._stop()
@@ -485,7 +510,8 @@ class TopometricNavigator(Navigator):
         self._recover_backoff = True
         self._backoff_until = None
         self._last_cmd = Command()
-        if self._wide_matcher is not None and len(self._evidence) >= cfg.evidence_scans:
+        found = self._global_relocalize(odom)
+        if not found and self._wide_matcher is not None and len(self._evidence) >= cfg.evidence_scans:
             odom_last = self._evidence.last_odom()
             res = self._wide_matcher.match(compose(self._T_map_odom, odom_last), self._evidence.cloud())
             if res.accepted and res.inlier_fraction >= res.prior_inlier_fraction:
@@ -500,6 +526,28 @@ class TopometricNavigator(Navigator):
             self._detours += 1
         self._still_xy, self._still_t = self._est[:2].copy(), obs.t
         return None
+
+    def _global_relocalize(self, odom: np.ndarray, min_shift: float = 0.5) -> bool:
+        """After a failure, and once on arriving: match the keyframes of the last metres over the
+        whole plan (:class:`~toponav.localization.global_match.GlobalMatcher`); a unique match
+        elsewhere than the estimate (> ``min_shift`` [m] or 0.3 rad) becomes the estimate. True
+        when it did."""
+        if not self.config.global_recovery or self._prior_grid is None or len(self._keyframes) < 2:
+            return False
+        if self._global is None:
+            self._global = GlobalMatcher(self._prior_grid)
+        m = self._global.match(self._keyframes.cloud(odom))
+        if not m.unique or m.pose is None:
+            return False
+        est = compose(self._T_map_odom, odom)
+        near = math.hypot(m.pose[0] - est[0], m.pose[1] - est[1]) <= min_shift
+        if near and abs(wrap_angle(m.pose[2] - est[2])) <= 0.3:
+            return False
+        self._relocalized += 1
+        self._global_fixes += 1
+        self._T_map_odom = compose(m.pose, inverse(odom))
+        self._est = m.pose.copy()
+        return True
 
     def _backoff(self, obs: Observation, est: np.ndarray) -> Command | None:
         """Back up out of a wedge (see ``backoff_*`` in the config): the reverse command, or None."""
@@ -560,6 +608,7 @@ class TopometricNavigator(Navigator):
         assert obs.scan is not None
         if obs.t - self._last_evidence_t >= cfg.evidence_period_s - 1e-9:
             self._evidence.add(odom, obs.scan)
+            self._keyframes.add(odom, obs.scan)
             self._last_evidence_t = obs.t
             if self._memory is not None:
                 self._memory.add_scan(odom, obs.scan)
@@ -859,6 +908,7 @@ class TopometricNavigator(Navigator):
             "detour_steps": float(self._detour_steps),
             "recoveries_after_failure": float(self._recoveries_after_failure),
             "relocalized": float(self._relocalized),
+            "global_fixes": float(self._global_fixes),
             "lost": float(self._lost),
             "exit_steps": float(self._exit_steps),
             "guide_steps": float(self._guide_steps),
