@@ -103,7 +103,8 @@ def test_topomap_from_the_plan_or_from_a_file(tmp_path):
 
 def test_the_hybrid_state_says_tracking_and_notices_a_wrong_pose(tmp_path):
     """The same states as MCL: ``tracking`` on the way, not ``tracking`` soon after the hybrid
-    state is moved 3 m off (the scan no longer fits the plan there)."""
+    state is moved 3 m off (the scan no longer fits the plan there), and back once the keyframes
+    matched over the plan have put the estimate right."""
     from toponav.eval.runner import World, spawn_rngs
     from toponav.sim.simulator import Simulator
 
@@ -119,10 +120,13 @@ def test_the_hybrid_state_says_tracking_and_notices_a_wrong_pose(tmp_path):
     assert states.count("tracking") > 0.7 * len(states)
     nav._T_map_odom = nav._T_map_odom + np.array([0.0, 3.0, 0.0])  # the belief carried 3 m
     after = []
-    for _ in range(30):
+    for _ in range(100):
         sim.step(nav.step(sim.observe()))
         after.append(nav.localizer_state())
-    assert "tracking" not in after[10:], after
+    assert {"uncertain", "lost"} & set(after[:10]), after  # noticed within a second
+    # ... and, not tracking, the keyframes matched over the plan put the estimate back
+    assert nav.figures()["unsure_fixes"] >= 1 and after[-1] == "tracking"
+    assert np.hypot(*(nav.estimate()[:2] - sim.truth[:2])) < 0.3
 
 
 def test_global_matching_over_the_plan_puts_a_shifted_estimate_back(tmp_path):

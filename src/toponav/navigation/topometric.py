@@ -39,7 +39,7 @@ from toponav.core.config import nested_config
 from toponav.core.errors import ConfigError, NoRoute
 from toponav.core.se2 import compose, distance, inverse, relative, transform_points, wrap_angle
 from toponav.core.types import Command, NavState, NavStatus, Observation, RobotSpec
-from toponav.localization.confidence import ConfidenceMonitor, scan_fit
+from toponav.localization.confidence import ConfidenceMonitor, LocalizerState, scan_fit
 from toponav.localization.global_match import GlobalMatcher, KeyframeEvidence
 from toponav.localization.scan_match import ScanEvidence, ScanMatcher, ScanMatcherConfig, scan_points_base
 from toponav.localization.wall_heading import WallHeadingConfig, plan_wall_direction, scan_heading_offset
@@ -143,7 +143,8 @@ class TopometricConfig:
         (:class:`~toponav.localization.global_match.GlobalMatcher`) and take a unique match that
         puts the robot elsewhere; then the wide local match. The same check runs once when the
         estimate reaches a goal: a unique match more than ``arrival_shift`` [m] away moves the
-        estimate (the hybrid state believed it had arrived 1-2 m off) and the robot goes on.
+        estimate (the hybrid state believed it had arrived 1-2 m off) and the robot goes on. And
+        while the hybrid state is not ``tracking``, every ``unsure_period_s`` [s].
     state_spread0, state_drift
         The hybrid state's spread for its ``tracking`` / ``uncertain`` / ``lost`` state (the
         thresholds of :class:`~toponav.localization.confidence.ConfidenceConfig`): ``state_spread0``
@@ -200,6 +201,7 @@ class TopometricConfig:
     state_drift: float = 0.05
     global_recovery: bool = True
     arrival_shift: float = 0.3
+    unsure_period_s: float = 5.0
     relocalize: ScanMatcherConfig = ScanMatcherConfig(
         search_xy=1.5,
         search_theta=0.35,
@@ -221,7 +223,7 @@ class TopometricConfig:
             "max_exit_cost", "max_exit_distance", "final_approach", "goal_tolerance", "stuck_timeout_s",
             "recovery_after_s", "recovery_gain", "visit_cell", "visit_full_s", "backoff_after_s", "backoff_s",
             "backoff_speed", "detour_after_s", "detour_period_s", "detour_carrot", "detour_gain", "detour_max_s",
-            "state_spread0", "arrival_shift",
+            "state_spread0", "arrival_shift", "unsure_period_s",
         ):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and v > 0 and math.isfinite(v)):
@@ -298,6 +300,8 @@ class TopometricNavigator(Navigator):
         self._state_odom: np.ndarray | None = None
         self._keyframes = KeyframeEvidence(max_range=robot.lidar.max_range * 0.8)
         self._global: GlobalMatcher | None = None
+        self._last_global = None
+        self._last_unsure_t = -math.inf
         self._prior_grid = None
         self._T_map_odom = np.zeros(3)
         self._odom_seen = False
@@ -322,6 +326,7 @@ class TopometricNavigator(Navigator):
         self._recoveries_after_failure = 0
         self._relocalized = 0
         self._global_fixes = 0
+        self._unsure_fixes = 0
         self._recover_pending = False
         self._recover_backoff = True
         self._lost_count = 0
@@ -377,6 +382,8 @@ class TopometricNavigator(Navigator):
         self._est = self._start_pose.copy()
         self._evidence.clear()
         self._keyframes.clear()
+        self._last_global = None
+        self._last_unsure_t = -math.inf
         if prior.grid is not self._prior_grid:
             self._global = None
         self._prior_grid = prior.grid
@@ -527,6 +534,26 @@ class TopometricNavigator(Navigator):
         self._still_xy, self._still_t = self._est[:2].copy(), obs.t
         return None
 
+    def _check_unsure(self, t: float, odom: np.ndarray, est: np.ndarray) -> np.ndarray:
+        """While the hybrid state is not ``tracking`` (far from the last accepted match, or the scan
+        does not fit the plan), match the keyframes over the plan every ``unsure_period_s``: a
+        unique match elsewhere moves the estimate (and the route is planned again), one at the
+        estimate counts as an accepted match."""
+        cfg = self.config
+        if not cfg.global_recovery or self._monitor.state is LocalizerState.TRACKING or self._path is None:
+            return est
+        if t - self._last_unsure_t < cfg.unsure_period_s:
+            return est
+        self._last_unsure_t = t
+        if self._global_relocalize(odom):
+            self._unsure_fixes += 1
+            self._plan_route()
+            return self._est
+        m = self._last_global
+        if m is not None and m.unique:
+            self._since_match = 0.0  # the plan's one best place is where the estimate is
+        return est
+
     def _global_relocalize(self, odom: np.ndarray, min_shift: float = 0.5) -> bool:
         """After a failure, and once on arriving: match the keyframes of the last metres over the
         whole plan (:class:`~toponav.localization.global_match.GlobalMatcher`); a unique match
@@ -537,6 +564,7 @@ class TopometricNavigator(Navigator):
         if self._global is None:
             self._global = GlobalMatcher(self._prior_grid)
         m = self._global.match(self._keyframes.cloud(odom))
+        self._last_global = m
         if not m.unique or m.pose is None:
             return False
         est = compose(self._T_map_odom, odom)
@@ -614,6 +642,7 @@ class TopometricNavigator(Navigator):
                 self._memory.add_scan(odom, obs.scan)
             est = self._correct_heading(obs.scan, odom, est)
             self._judge_state(obs.scan, odom, est)
+            est = self._check_unsure(obs.t, odom, est)
         if self._matcher is None or len(self._evidence) < cfg.evidence_scans:
             return est
         if obs.t - self._last_match_t < cfg.match_period_s - 1e-9:
@@ -909,6 +938,7 @@ class TopometricNavigator(Navigator):
             "recoveries_after_failure": float(self._recoveries_after_failure),
             "relocalized": float(self._relocalized),
             "global_fixes": float(self._global_fixes),
+            "unsure_fixes": float(self._unsure_fixes),
             "lost": float(self._lost),
             "exit_steps": float(self._exit_steps),
             "guide_steps": float(self._guide_steps),
