@@ -60,9 +60,6 @@ def test_one_scan_is_found_over_the_whole_map_and_is_unique():
         assert math.hypot(m.pose[0] - truth[0], m.pose[1] - truth[1]) < 0.15
         assert abs(float(np.angle(np.exp(1j * (m.pose[2] - truth[2]))))) < math.radians(2.5)
         assert m.fit > 0.9 and m.margin >= gm.config.min_margin
-        assert gm.better_than(pts, m.pose) is None  # nothing beats the right pose
-        wrong = gm.better_than(pts, [1.0, 7.0, 0.0])
-        assert wrong is not None and math.hypot(*(wrong.pose[:2] - np.asarray(truth[:2]))) < 0.2
 
 
 def test_a_featureless_corridor_is_not_unique():
@@ -76,7 +73,7 @@ def test_a_featureless_corridor_is_not_unique():
 
 def test_branch_and_bound_equals_brute_force_on_its_lattice():
     grid = _office()
-    gm = GlobalMatcher(grid, GlobalMatchConfig(angle_step=math.radians(10.0), resolution=0.2, depth=3, root_level=2))
+    gm = GlobalMatcher(grid, GlobalMatchConfig(angle_step=math.radians(10.0), resolution=0.2, depth=3))
     pts = gm.thin(_scan(Raycaster(grid), [6.2, 3.1, 1.0]).points_base())
     ox, oy = gm._offsets(pts)
     rows, cols = gm.shape
@@ -126,8 +123,8 @@ def test_keyframes_are_placed_against_drifting_odometry():
 def test_config_errors():
     with pytest.raises(ConfigError, match="min_margin"):
         GlobalMatchConfig(min_margin=-1.0)
-    with pytest.raises(ConfigError, match="root_level"):
-        GlobalMatchConfig(depth=3, root_level=4)
+    with pytest.raises(ConfigError, match="depth"):
+        GlobalMatchConfig(depth=13)
     with pytest.raises(ConfigError, match="KeyframeEvidence"):
         KeyframeEvidence(size=0)
     gm = GlobalMatcher(_office())

@@ -75,3 +75,8 @@ def distance(p, q) -> np.ndarray:
     p = np.asarray(p, dtype=np.float64)
     q = np.asarray(q, dtype=np.float64)
     return np.hypot(p[..., 0] - q[..., 0], p[..., 1] - q[..., 1])
+
+
+def near(p, q, dxy: float, dth: float) -> bool:
+    """Whether poses ``p`` and ``q`` ``(3,)`` lie within ``dxy`` [m] and ``dth`` [rad] of each other."""
+    return bool(distance(p, q) <= dxy and abs(float(wrap_angle(float(p[2]) - float(q[2])))) <= dth)

@@ -31,6 +31,7 @@ from toponav.core.errors import ConfigError
 from toponav.core.se2 import compose, inverse, transform_points, wrap_angle
 from toponav.core.types import LaserScan
 from toponav.localization import _global_match_kernels as K
+from toponav.localization._scan_match_kernels import score_poses
 from toponav.localization.scan_match import ScanMatcher, scan_points_base
 from toponav.localization.scan_match_mapping import MAPPING_MATCHER
 from toponav.maps.distance import LikelihoodField
@@ -48,10 +49,7 @@ class GlobalMatchConfig:
     angle_step
         Heading step of the lattice.
     depth
-        Levels of the branch and bound: the coarsest blocks are ``2^depth`` cells wide.
-    root_level
-        Level of the root blocks of a full search (:meth:`GlobalMatcher.match`); a check above
-        a known score (:meth:`GlobalMatcher.better_than`) starts at ``depth``.
+        Levels of the branch and bound: the root blocks are ``2^depth`` cells wide.
     sigma, z_hit, z_rand, max_dist
         The robust per-point score (see the module docstring) and the clip of the distance field.
     voxel
@@ -78,8 +76,7 @@ class GlobalMatchConfig:
 
     resolution: float = 0.1
     angle_step: float = math.radians(1.0)
-    depth: int = 6
-    root_level: int = 4
+    depth: int = 4
     sigma: float = 0.15
     z_hit: float = 0.8
     z_rand: float = 0.2
@@ -107,8 +104,6 @@ class GlobalMatchConfig:
                 raise ConfigError(f"global_match.{name} must be an integer >= 1, got {v!r}")
         if self.depth > 12:
             raise ConfigError(f"global_match.depth must be <= 12, got {self.depth!r}")
-        if not (isinstance(self.root_level, int) and 0 <= self.root_level <= self.depth):
-            raise ConfigError(f"global_match.root_level must be an integer in [0, depth], got {self.root_level!r}")
         if not (self.min_margin >= 0 and math.isfinite(self.min_margin)):
             raise ConfigError(f"global_match.min_margin must be >= 0, got {self.min_margin!r}")
         if not 0.0 <= self.min_score < 1.0:
@@ -218,7 +213,7 @@ class GlobalMatcher:
         self, ox, oy, excl: np.ndarray, min_score: float, top: int | None = None
     ) -> tuple[int, int, int, float]:
         cfg = self.config
-        top = cfg.root_level if top is None else top
+        top = cfg.depth if top is None else top
         ex_r = cfg.exclusion_xy / self.resolution
         ex_da = int(math.floor(cfg.exclusion_theta / (2.0 * math.pi) * len(self.angles)))
         rows, cols = self.shape
@@ -260,8 +255,6 @@ class GlobalMatcher:
         """The best pose ``(3,)`` near a lattice pose, on the map's own grid, and its raw score:
         a search over ``+-`` one lattice cell and heading step with quarter steps, so that a
         long-range point is not charged for the lattice's coarse heading."""
-        from toponav.localization._scan_match_kernels import score_poses
-
         half_xy, half_th = self.resolution, float(self.angles[1] - self.angles[0]) if len(self.angles) > 1 else 0.0
         ox = np.linspace(-half_xy, half_xy, 9)
         ot = np.linspace(-half_th, half_th, 9)
@@ -276,45 +269,6 @@ class GlobalMatcher:
         best = poses[k].copy()
         best[2] = float(wrap_angle(best[2]))
         return best, float(out[k])
-
-    def better_than(self, points_base, pose_map) -> GlobalMatch | None:
-        """A pose elsewhere (outside the exclusion zone of ``pose_map``) that beats ``pose_map``
-        by ``min_margin`` nats, or None: the check of a pose the robot believes it knows.
-
-        The search starts above the score at ``pose_map``, so when that pose is right nearly
-        the whole map is pruned at the root level. The result's ``second_pose`` is ``pose_map``
-        and ``margin`` the gain over it.
-        """
-        cfg = self.config
-        pts = self.thin(points_base)
-        m = len(pts)
-        if m < cfg.min_points:
-            return None
-        scale = cfg.effective_points / m
-        ox, oy = self._offsets(pts)
-        a0, x0, y0 = self._to_grid(np.asarray(pose_map, dtype=np.float64))
-        pad = (1 << cfg.depth) - 1
-        s0 = float(K._bound(self._levels[0], ox[a0], oy[a0], x0, y0, pad))
-        a, cx, cy, s = self._search(ox, oy, np.array([[a0, x0, y0]], dtype=np.int64), s0 + cfg.min_margin / scale,
-                                    top=cfg.depth)  # fmt: skip
-        if a < 0:
-            return None
-        pose = self._to_map(a, cx, cy)
-        fit = self.fit(pose, pts)
-        margin = (s - s0) * scale
-        return GlobalMatch(pose, s * scale, fit, np.asarray(pose_map, dtype=np.float64).copy(), s0 * scale, margin,
-                           bool(fit >= cfg.min_fit), m)  # fmt: skip
-
-    def score_at(self, pose_map, points_base) -> float:
-        """The lattice score [nats, scaled] of ``points_base`` at ``pose_map`` (the cell and heading holding it)."""
-        pts = self.thin(points_base)
-        if len(pts) == 0:
-            return 0.0
-        a, cx, cy = self._to_grid(np.asarray(pose_map, dtype=np.float64))
-        ox, oy = self._offsets(pts)
-        pad = (1 << self.config.depth) - 1
-        s = K._bound(self._levels[0], ox[a], oy[a], cx, cy, pad)
-        return float(s) * self.config.effective_points / len(pts)
 
     def fit(self, pose_map, points_base) -> float:
         """Share of ``points_base`` within ``fit_tolerance`` of a wall at ``pose_map``."""
@@ -426,11 +380,6 @@ class KeyframeEvidence:
         """Odometric path [m] through the kept scans."""
         o = [it[0] for it in self._items]
         return float(sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(o, o[1:], strict=False)))
-
-    def last_odom(self) -> np.ndarray:
-        if not self._items:
-            raise ConfigError("KeyframeEvidence holds no scan")
-        return self._items[-1][0].copy()
 
     def _place(self) -> None:
         items = self._items

@@ -40,14 +40,13 @@ class is deterministic: all randomness is the filter's generator.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
 from toponav.core.errors import ConfigError
-from toponav.core.se2 import compose, inverse, wrap_angle
+from toponav.core.se2 import compose, inverse, near
 from toponav.core.types import LaserScan
 from toponav.localization.confidence import LocalizerState
 from toponav.localization.global_match import GlobalMatch, GlobalMatcher, KeyframeEvidence
@@ -278,7 +277,7 @@ class Relocalizer:
             return False
         if self._confirmed and self._pending is not None:
             carried = compose(self._pending[0], compose(inverse(self._pending[1]), self._odom))
-            self._confirmed = self._confirmed + 1 if _near(carried, m.pose, 0.5, 0.3) else 1
+            self._confirmed = self._confirmed + 1 if near(carried, m.pose, 0.5, 0.3) else 1
         else:
             self._confirmed = 1
         self._pending = (m.pose.copy(), self._odom.copy())
@@ -321,7 +320,7 @@ class Relocalizer:
     def _match_agrees(self) -> bool:
         """Whether the last match's best pose is where the filter's estimate is (0.5 m, 0.3 rad)."""
         m = self.last_match
-        return m is not None and m.pose is not None and _near(m.pose, self.mcl.estimate(), 0.5, 0.3)
+        return m is not None and m.pose is not None and near(m.pose, self.mcl.estimate(), 0.5, 0.3)
 
     def judge(self, t: float, *, updated: bool = True, keyframe: bool = False) -> None:
         """Apply the policy after the filter's last measurement update (``updated``) and/or a new
@@ -387,7 +386,3 @@ class Relocalizer:
         self._begin(t, global_=global_)
         self.events.append(RelocEvent(t, "reseed_global" if global_ else "reseed_local"))
 
-
-def _near(a, b, dxy: float, dth: float) -> bool:
-    """Whether poses ``a`` and ``b`` lie within ``dxy`` [m] and ``dth`` [rad] of each other."""
-    return bool(math.hypot(a[0] - b[0], a[1] - b[1]) <= dxy and abs(float(wrap_angle(a[2] - b[2]))) <= dth)

@@ -321,8 +321,10 @@ class MetricNavigator(Navigator):
 
         keyframe = self._reloc.observe(obs.odom, obs.scan)
         if updated or keyframe:
+            n_events = len(self._reloc.events)
             self._judge_localization(obs.t, est, updated, keyframe)
-            est = self._est = self._mcl.estimate()  # a match may have re-seeded the filter
+            if len(self._reloc.events) > n_events:  # a match or re-seed moved the filter
+                est = self._est = self._mcl.estimate()
         if not self._reloc.localized:
             self._lost_time += dt
             return self._explore(obs, obstacles)

@@ -37,7 +37,7 @@ import numpy as np
 from toponav.control.dwa import DWAConfig, DynamicWindow
 from toponav.core.config import nested_config
 from toponav.core.errors import ConfigError, NoRoute
-from toponav.core.se2 import compose, distance, inverse, relative, transform_points, wrap_angle
+from toponav.core.se2 import compose, distance, inverse, near, relative, transform_points, wrap_angle
 from toponav.core.types import Command, NavState, NavStatus, Observation, RobotSpec
 from toponav.localization.confidence import ConfidenceMonitor, LocalizerState, scan_fit
 from toponav.localization.global_match import GlobalMatcher, KeyframeEvidence
@@ -567,9 +567,7 @@ class TopometricNavigator(Navigator):
         self._last_global = m
         if not m.unique or m.pose is None:
             return False
-        est = compose(self._T_map_odom, odom)
-        near = math.hypot(m.pose[0] - est[0], m.pose[1] - est[1]) <= min_shift
-        if near and abs(wrap_angle(m.pose[2] - est[2])) <= 0.3:
+        if near(m.pose, compose(self._T_map_odom, odom), min_shift, 0.3):
             return False
         self._relocalized += 1
         self._global_fixes += 1

@@ -20,6 +20,7 @@ evaluations per second.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 import numpy as np
@@ -133,8 +134,6 @@ def _relocalizer_row(grid, pose, particles: int, beams: int, size: str) -> Resul
 
 def _mean_time(fn, n: int) -> float:
     """Mean wall time [s] of ``fn()`` over ``n`` calls."""
-    import time
-
     t0 = time.perf_counter()
     for _ in range(n):
         fn()
