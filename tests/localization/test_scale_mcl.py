@@ -342,3 +342,58 @@ def test_the_filter_says_tracking_on_the_right_pose_and_not_on_a_wrong_one(drive
     assert sk.grid.free[cells[:, 0], cells[:, 1]].all()
     bad.resize(500)
     assert bad.n_particles == 500
+
+
+def _corridor_with_doors(length: float, stretch) -> OccupancyGrid:
+    """A 2.4 m corridor ``length`` m long with 0.9 m doors 3.5-6 m apart (not evenly, so that no
+    shift by one door fits as well) into 1.5 m alcoves, drawn through ``stretch`` (world x -> drawn
+    x, increasing; y unchanged)."""
+    xs = np.array([0.0, 0.15, length - 0.15, length])
+    doors = np.array([4.0, 8.5, 14.0, 17.5, 23.5])
+    width = float(stretch(np.array([length]))[0]) + 0.5
+    occ = np.zeros((int(4.2 / RES), int(width / RES)), dtype=bool)
+    rows, cols = np.mgrid[0 : occ.shape[0], 0 : occ.shape[1]]
+    # Each drawn cell's world x, by inverting the stretch on a fine lattice.
+    lattice = np.linspace(0.0, length, 20001)
+    wx = np.interp((cols + 0.5) * RES, stretch(lattice), lattice, left=-1.0, right=length + 1.0)
+    wy = (rows + 0.5) * RES
+    inside = (wx >= 0) & (wx <= length)
+    wall = inside & ((wy < 0.15) | ((wy >= 2.25) & (wy < 2.4)) | (wx < xs[1]) | (wx >= xs[2]))
+    alcove_back = inside & (wy >= 3.75) & (wy < 3.9)
+    for d in doors:
+        door = (wx >= d) & (wx < d + 0.9)
+        wall &= ~(door & (wy >= 2.25) & (wy < 2.4))
+        side = ((wx >= d - 0.15) & (wx < d)) | ((wx >= d + 0.9) & (wx < d + 1.05))
+        wall |= inside & side & (wy >= 2.25) & (wy < 3.9)
+        wall |= alcove_back & (wx >= d - 0.15) & (wx < d + 1.05)
+    return OccupancyGrid.from_masks(wall, RES)
+
+
+def test_a_scale_that_steps_mid_corridor_is_followed_through_the_doors_it_passes(drive):
+    """The first 10 m of a 30 m corridor drawn to scale, the rest 1.3 times too long, a door every
+    few metres and no end wall in range after the step. Held still (no jumps, no pull), the along-corridor
+    scale stays at its measured 1.0 and the estimate falls metres behind the truth; with scale jumps
+    the particles that stepped to ~1.3 keep up and the doors keep them."""
+
+    def stretch(x):
+        return np.where(x < 10.0, x, 10.0 + 1.3 * (x - 10.0))
+
+    world = _corridor_with_doors(30.0, lambda x: x)
+    sketch = _corridor_with_doors(30.0, stretch)
+    errors = {}
+    for name, cfg in {
+        "held": ScaleMCLConfig(particles=1000),
+        "jumps": ScaleMCLConfig(particles=1000, scale_jump_rate=0.1, scale_reversion=0.1),
+    }.items():
+        for seed in range(2):
+            d = drive(world, [(1.0, 1.2), (27.0, 1.2)], np.random.default_rng(seed), step=0.05, odom_noise=0.02)
+            mcl = ScaleMCL(sketch, cfg, np.random.default_rng(seed + 100), direction=0.0)
+            t0 = d.truth[0]
+            mcl.init_pose(np.array([float(stretch(np.array([t0[0]]))[0]), t0[1], t0[2]]), [0.05, 0.05, 0.02],
+                          scan=d.scans[0])  # fmt: skip
+            for odom, scan in zip(d.odom, d.scans):
+                mcl.update(odom, scan)
+            est, truth = mcl.estimate(), d.truth[-1]
+            errors[name, seed] = float(np.hypot(est[0] - stretch(np.array([truth[0]]))[0], est[1] - truth[1]))
+    assert all(errors["jumps", s] < 0.5 for s in range(2)), errors
+    assert all(errors["held", s] > 1.0 for s in range(2)), errors

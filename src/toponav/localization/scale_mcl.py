@@ -127,6 +127,21 @@ class ScaleMCLConfig:
         not see (e.g. along a corridor with no facing wall in range): there
         nothing can correct a drifting scale, so it is held nearly still
         (0.1; 1 is the paper's one noise for both cases, see the module docstring).
+    scale_jump_rate, scale_jump_sigma
+        A sketch's local scale is not one smooth drift: a person draws each room and corridor with
+        its own proportions, so the scale steps where one drawn part meets the next. Each particle's
+        scale on an axis jumps, at this rate per metre [1/m] travelled along that axis, by a
+        log-normal factor of this standard deviation (0 rate: no jumps, the paper's model). In a
+        stretch that shows nothing along the axis the jumped particles spread along it, and the
+        first thing that does show (a door, a side corridor, an end wall) keeps those that jumped
+        right.
+    scale_reversion
+        Pull [1/m] of each particle's scale, per metre travelled along its axis, towards the
+        sketch's overall scale on that axis (in log space: the mean of every virtual measurement
+        so far, the initial scales before one). Where the drawing and the world disagree (clutter
+        the sketch leaves out), the field term can favour particles that move too little and hold
+        them at a spot that fits; the pull keeps an axis no measurement sees near the scale the
+        rest of the drawing has. 0: no pull (the paper's martingale).
     laplace_scale
         ``(lambda, nu)``: scale parameters of the Laplace terms on ``a`` and ``b``.
     temperature
@@ -169,6 +184,9 @@ class ScaleMCLConfig:
     alphas: tuple[float, float, float, float] = (0.1, 0.05, 0.1, 0.05)
     scale_sigma: float = 0.03
     unobserved_scale_noise: float = 0.1
+    scale_jump_rate: float = 0.0
+    scale_jump_sigma: float = 0.2
+    scale_reversion: float = 0.0
     laplace_scale: tuple[float, float] = (0.1, 0.1)
     temperature: float = 0.2
     min_scale: float = 0.4
@@ -196,7 +214,8 @@ class ScaleMCLConfig:
             if not (v > 0.0 and np.isfinite(v)):
                 raise ConfigError(f"{name} must be a positive number, got {v!r}")
         for name in (
-            "z_hit", "scale_sigma", "unobserved_scale_noise", "update_min_d", "update_min_a", "init_scale_std",
+            "z_hit", "scale_sigma", "unobserved_scale_noise", "scale_jump_rate", "scale_jump_sigma", "scale_reversion",
+            "update_min_d", "update_min_a", "init_scale_std",
             "min_projection",
         ):  # fmt: skip
             v = getattr(self, name)
@@ -574,6 +593,10 @@ class ScaleMCL:
         self._initialized = True
         self._force_update = True
         self._virtual = (None, None)
+        # The sketch's overall scale per axis (scale_reversion): the mean log of the initial scales
+        # and of every virtual measurement since.
+        self._log_scale_sum = np.log([a0, b0])
+        self._scale_count = np.ones(2)
         self._odom_ref = None if self._odom_last is None else self._odom_last.copy()
         self.monitor.reset()
         return a0, b0
@@ -669,6 +692,13 @@ class ScaleMCL:
             if self._virtual[k] is None:
                 sig[k] *= cfg.unobserved_scale_noise
         gam = self._gamma(sig, n)
+        if trans > 0.0 and (cfg.scale_jump_rate > 0.0 or cfg.scale_reversion > 0.0):
+            along = self._axis_travel(d)
+            if cfg.scale_jump_rate > 0.0:
+                gam *= self._jumps(along)
+            if cfg.scale_reversion > 0.0:
+                log_ref = self._log_scale_sum / self._scale_count
+                gam *= np.exp(cfg.scale_reversion * along * (log_ref - np.log(self._particles[:, 3:5])))
         out = np.empty_like(self._particles)
         scale_motion(
             self._particles, float(d[0]), float(d[1]), float(d[2]), sd_t, sd_r, noise, gam,
@@ -676,6 +706,23 @@ class ScaleMCL:
         )  # fmt: skip
         self._particles = out
         self._set_posterior()
+
+    def _axis_travel(self, d: np.ndarray) -> np.ndarray:
+        """``(N, 2)`` length [m] of the motion ``d`` along each particle's two sketch axes."""
+        rel = self._particles[:, 2] - self.direction
+        c, s = np.cos(rel), np.sin(rel)
+        return np.abs(np.stack([c * d[0] - s * d[1], s * d[0] + c * d[1]], axis=-1))
+
+    def _jumps(self, along: np.ndarray) -> np.ndarray:
+        """``(N, 2)`` scale-jump factors for the axis travel ``along`` (1 where a scale does not jump)."""
+        cfg = self.config
+        n = along.shape[0]
+        jump = self.rng.random((n, 2)) < -np.expm1(-cfg.scale_jump_rate * along)
+        out = np.ones((n, 2))
+        k = int(np.count_nonzero(jump))
+        if k:
+            out[jump] = np.exp(cfg.scale_jump_sigma * self.rng.standard_normal(k))
+        return out
 
     def _table(self, range_max: float) -> np.ndarray:
         key = float(range_max)
@@ -738,6 +785,10 @@ class ScaleMCL:
         best = self._particles[int(np.argmax(logw))]
         av, bv = self._virtual_scales(best[:3], scan, scales=(best[3], best[4]), iterations=cfg.virtual_iterations)
         self._virtual = (av, bv)
+        for k, v in enumerate((av, bv)):
+            if v is not None:
+                self._log_scale_sum[k] += math.log(v)
+                self._scale_count[k] += 1
         if av is not None:
             logw -= np.abs(av - self._particles[:, 3]) / cfg.laplace_scale[0]
         if bv is not None:
