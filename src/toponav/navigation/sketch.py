@@ -46,6 +46,8 @@ class SketchConfig:
     ----------
     particles, max_beams, sigma_hit, alphas, scale_sigma, unobserved_scale_noise, laplace_scale, temperature
         Localizer settings, as in :class:`~toponav.localization.scale_mcl.ScaleMCLConfig`.
+    scale_jump_rate, scale_jump_sigma, scale_reversion
+        Localizer settings, as in :class:`~toponav.localization.scale_mcl.ScaleMCLConfig`.
     rho
         Radius [sketch m] of the local window; the local target is the
         farthest waypoint of the global path inside it.
@@ -95,6 +97,9 @@ class SketchConfig:
     alphas: tuple[float, float, float, float] = (0.1, 0.05, 0.1, 0.05)
     scale_sigma: float = 0.03
     unobserved_scale_noise: float = 0.1
+    scale_jump_rate: float = 0.0
+    scale_jump_sigma: float = 0.2
+    scale_reversion: float = 0.0
     laplace_scale: tuple[float, float] = (0.1, 0.1)
     temperature: float = 0.2
     rho: float = 3.0
@@ -132,6 +137,9 @@ class SketchConfig:
             alphas=tuple(self.alphas),
             scale_sigma=self.scale_sigma,
             unobserved_scale_noise=self.unobserved_scale_noise,
+            scale_jump_rate=self.scale_jump_rate,
+            scale_jump_sigma=self.scale_jump_sigma,
+            scale_reversion=self.scale_reversion,
             laplace_scale=tuple(self.laplace_scale),
             temperature=self.temperature,
         )
