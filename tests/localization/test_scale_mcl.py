@@ -397,3 +397,21 @@ def test_a_scale_that_steps_mid_corridor_is_followed_through_the_doors_it_passes
             errors[name, seed] = float(np.hypot(est[0] - stretch(np.array([truth[0]]))[0], est[1] - truth[1]))
     assert all(errors["jumps", s] < 0.5 for s in range(2)), errors
     assert all(errors["held", s] > 1.0 for s in range(2)), errors
+
+
+def test_a_virtual_measurement_is_taken_only_where_the_scan_fits():
+    """``virtual_min_fit``: eq. 8 raytraced from a pose where the scan does not fit the drawing measures
+    some other place's scale; with the gate that measurement is not used, at the right pose it is."""
+    world = two_rooms_corridor()
+    sk = Sketch(world, 1.25, 0.85)
+    caster = Raycaster(world, world.occupied)
+    rng = np.random.default_rng(3)
+    here, elsewhere = np.array([2.0, 1.5, 0.2]), np.array([10.0, 3.0, 0.2])
+    for fit_gate, pose, measured in ((0.5, here, True), (0.5, elsewhere, False), (0.0, elsewhere, True)):
+        cfg = ScaleMCLConfig(particles=200, virtual_min_fit=fit_gate, init_scale_std=0.0)
+        mcl = ScaleMCL(sk.grid, cfg, np.random.default_rng(0), direction=PHI)
+        # The filter believes it is ``here``; the scan is taken at ``pose``.
+        mcl.init_pose(sk.pose(here), [0.01, 0.01, 0.005], scales=(1.25, 0.85))
+        mcl.update(np.zeros(3), _scan(caster, pose, rng))
+        got = mcl.virtual_measurement()
+        assert (got != (None, None)) is measured, (fit_gate, pose, got)

@@ -168,6 +168,12 @@ class ScaleMCLConfig:
         best particle's scales (the initial scales take three, from 1).
     virtual_max_beams
         Beams (evenly subsampled) raycast for a virtual measurement.
+    virtual_min_fit
+        Share of the scaled scan's endpoints (at the best particle) that must lie within the
+        confidence's ``fit_tolerance`` of the drawing for its virtual measurement to be used: raytraced
+        from a pose where the scan does not fit, eq. 8 measures the scale of somewhere else and its
+        Laplace term, far stronger than the tempered field, drags every particle's scale after it.
+        0 uses every measurement, as the paper does.
     confidence
         Thresholds of the filter's verdict on itself, :attr:`ScaleMCL.state`
         (see :class:`~toponav.localization.confidence.ConfidenceConfig`): the
@@ -200,6 +206,7 @@ class ScaleMCLConfig:
     min_axis_beams: int = 5
     virtual_iterations: int = 1
     virtual_max_beams: int = 60
+    virtual_min_fit: float = 0.0
     confidence: ConfidenceConfig = ConfidenceConfig()
 
     def __post_init__(self) -> None:
@@ -214,8 +221,8 @@ class ScaleMCLConfig:
             if not (v > 0.0 and np.isfinite(v)):
                 raise ConfigError(f"{name} must be a positive number, got {v!r}")
         for name in (
-            "z_hit", "scale_sigma", "unobserved_scale_noise", "scale_jump_rate", "scale_jump_sigma", "scale_reversion",
-            "update_min_d", "update_min_a", "init_scale_std",
+            "z_hit", "virtual_min_fit", "scale_sigma", "unobserved_scale_noise", "scale_jump_rate", "scale_jump_sigma",
+            "scale_reversion", "update_min_d", "update_min_a", "init_scale_std",
             "min_projection",
         ):  # fmt: skip
             v = getattr(self, name)
@@ -783,7 +790,10 @@ class ScaleMCL:
         self._force_update = False
         logw = np.log(self._weights) + cfg.temperature * self.field_loglik(self._particles, scan, ends)
         best = self._particles[int(np.argmax(logw))]
-        av, bv = self._virtual_scales(best[:3], scan, scales=(best[3], best[4]), iterations=cfg.virtual_iterations)
+        if cfg.virtual_min_fit > 0.0 and self._fit(ends, best) < cfg.virtual_min_fit:
+            av, bv = None, None
+        else:
+            av, bv = self._virtual_scales(best[:3], scan, scales=(best[3], best[4]), iterations=cfg.virtual_iterations)
         self._virtual = (av, bv)
         for k, v in enumerate((av, bv)):
             if v is not None:
@@ -807,13 +817,16 @@ class ScaleMCL:
             self.n_resamples += 1
         return True
 
+    def _fit(self, endpoints_base: np.ndarray, state: np.ndarray) -> float:
+        """Share of the endpoints that, scaled at ``state`` ``(x, y, theta, a, b)``, lie near the drawing."""
+        pts = scale_scan(endpoints_base, state[:3], state[3], state[4], self.direction)
+        d = self.field.distance_at(pts)
+        return float(np.count_nonzero(d <= self.config.confidence.fit_tolerance) / max(len(d), 1))
+
     def _judge(self, endpoints_base: np.ndarray) -> None:
         """Feed the monitor: the fit of the scaled scan at the posterior mean, and its spread."""
         mean, std = self._stats()
-        pts = scale_scan(endpoints_base, mean[:3], mean[3], mean[4], self.direction)
-        d = self.field.distance_at(pts)
-        fit = float(np.count_nonzero(d <= self.config.confidence.fit_tolerance) / max(len(d), 1))
-        self.monitor.update(fit, float(np.hypot(std[0], std[1])))
+        self.monitor.update(self._fit(endpoints_base, mean), float(np.hypot(std[0], std[1])))
 
     @property
     def state(self) -> LocalizerState:

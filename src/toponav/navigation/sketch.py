@@ -46,7 +46,7 @@ class SketchConfig:
     ----------
     particles, max_beams, sigma_hit, alphas, scale_sigma, unobserved_scale_noise, laplace_scale, temperature
         Localizer settings, as in :class:`~toponav.localization.scale_mcl.ScaleMCLConfig`.
-    scale_jump_rate, scale_jump_sigma, scale_reversion
+    scale_jump_rate, scale_jump_sigma, scale_reversion, virtual_min_fit
         Localizer settings, as in :class:`~toponav.localization.scale_mcl.ScaleMCLConfig`.
     rho
         Radius [sketch m] of the local window; the local target is the
@@ -100,6 +100,7 @@ class SketchConfig:
     scale_jump_rate: float = 0.0
     scale_jump_sigma: float = 0.2
     scale_reversion: float = 0.0
+    virtual_min_fit: float = 0.0
     laplace_scale: tuple[float, float] = (0.1, 0.1)
     temperature: float = 0.2
     rho: float = 3.0
@@ -140,6 +141,7 @@ class SketchConfig:
             scale_jump_rate=self.scale_jump_rate,
             scale_jump_sigma=self.scale_jump_sigma,
             scale_reversion=self.scale_reversion,
+            virtual_min_fit=self.virtual_min_fit,
             laplace_scale=tuple(self.laplace_scale),
             temperature=self.temperature,
         )
