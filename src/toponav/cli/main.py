@@ -70,6 +70,7 @@ def _add_subcommands() -> None:
     from toponav.cli.bench_cmd import bench_app
     from toponav.cli.build_cmd import build_app
     from toponav.cli.log_cmd import log_app
+    from toponav.cli.ros_cmd import ros_app
     from toponav.cli.route_cmd import route_app
     from toponav.cli.sketch_cmd import sketch_app
     from toponav.cli.vision_cmd import vision_app
@@ -77,6 +78,7 @@ def _add_subcommands() -> None:
     app.add_typer(bench_app, name="bench")
     app.add_typer(build_app, name="build")
     app.add_typer(log_app, name="log")
+    app.add_typer(ros_app, name="ros")
     app.add_typer(route_app, name="route")
     app.add_typer(sketch_app, name="sketch")
     app.add_typer(vision_app, name="vision")
