@@ -24,7 +24,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from toponav.cli.outputs import check_output_file, check_seed
+from toponav.cli.outputs import check_output_dir, check_output_file, check_seed
 from toponav.core.errors import ToponavError
 
 ros_app = typer.Typer(
@@ -205,7 +205,10 @@ def sim_cmd(
 
             records = run_tasks(driver, goals_by=goals, seed=seed, on_task=done)
             wall = time.monotonic() - t0
-            extra = {"lockstep": lockstep, "goals_by": goals, "wall_s": round(wall, 3), "resends": driver.resends}
+            extra = {
+                "lockstep": lockstep, "real_time_factor": None if lockstep else real_time_factor, "goals_by": goals,
+                "wall_s": round(wall, 3), "resends": driver.resends, "round_trip": driver.round_trip.summary(),
+            }  # fmt: skip
             doc = results_document(sc, seed, records, extra)
             table = Table(title=f"{sc.name} · method {sc.method} over ROS · seed {seed}")
             for col in ("task", "goal", "success", "time [s]", "reason"):
@@ -253,6 +256,13 @@ def record_cmd(
         raise ToponavError(f"--storage: expected sqlite3 or mcap, got {storage!r}")
     if out.exists():
         raise ToponavError(f"{out}: already exists; a bag is a new folder")
+    if out.suffix.lower() in (".bag", ".db3", ".mcap"):
+        raise ToponavError(
+            f"{out}: a ROS 2 bag is a folder: name it without {out.suffix} (readers take a .bag for ROS 1)"
+        )
+    if not out.absolute().parent.is_dir():
+        raise ToponavError(f"{out}: folder {out.absolute().parent} does not exist")
+    check_output_dir(out.absolute().parent, "OUT")
     rclpy = _init(ros_args)
     try:
         from toponav.ros.record import DEFAULT_TOPICS, BagRecorder, record_until

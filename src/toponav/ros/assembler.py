@@ -29,11 +29,30 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from toponav.core.types import LaserScan, Observation
+from toponav.core.types import LaserScan, NavState, Observation
 from toponav.io.rosbag import interpolate_poses
 
 #: Odometry samples kept for interpolation.
 ODOM_BUFFER = 400
+
+
+#: Status states (``idle``: no goal has been given yet).
+STATES = ("idle", "tracking", "lost", "driving", "reached", "failed")
+
+
+def status_state(started: bool, goal_active: bool, nav_state: NavState | None, localizer: str | None) -> str:
+    """The status topic's ``state`` from where the navigator stands."""
+    if not started:
+        return "idle"
+    if nav_state is NavState.LOST:
+        return "lost"
+    if nav_state is NavState.SUCCEEDED:
+        return "reached"
+    if nav_state is NavState.FAILED:
+        return "failed"
+    if goal_active:
+        return "driving"
+    return "lost" if localizer == "lost" else "tracking"
 
 
 class InputCounters:

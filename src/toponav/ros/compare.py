@@ -121,8 +121,11 @@ def ros_trial(
     timeout_s: float = 600.0,
     node_args: Sequence[str] = (),
     workdir: Path | None = None,
+    lockstep: bool = True,
+    real_time_factor: float = 1.0,
 ) -> dict[str, Any]:
-    """Run ``scenario``'s tasks with ``seed`` over ROS (node and simulator as two processes).
+    """Run ``scenario``'s tasks with ``seed`` over ROS (node and simulator as two processes), in lockstep
+    or free running at ``real_time_factor``.
 
     Returns ``{"records", "node", "sim_rc", "wall_s"}``: the referee's records,
     the node's ``--stats`` figures, the simulator's exit code and the wall time.
@@ -142,10 +145,11 @@ def ros_trial(
         _toponav("ros", "node", "--scenario", str(scenario), "--seed", str(seed), "--stats", str(stats), *node_args),
         env=env, stdout=node_log, stderr=subprocess.STDOUT,
     )  # fmt: skip
+    timing = ["--lockstep"] if lockstep else ["--real-time-factor", str(real_time_factor)]
     t0 = time.monotonic()
     try:
         sim = subprocess.run(
-            _toponav("ros", "sim", str(scenario), "--lockstep", "--tasks", "--seed", str(seed), "--goals", goals,
+            _toponav("ros", "sim", str(scenario), *timing, "--tasks", "--seed", str(seed), "--goals", goals,
                      "--json", str(res), "--wait-node", str(min(timeout_s, 300.0))),
             env=env, stdout=sim_log, stderr=subprocess.STDOUT, timeout=timeout_s,
         )  # fmt: skip

@@ -42,33 +42,15 @@ from visualization_msgs.msg import MarkerArray
 from toponav.core.errors import ToponavError
 from toponav.core.rng import spawn_rngs
 from toponav.core.se2 import compose, inverse
-from toponav.core.types import Command, NavState, Observation
+from toponav.core.types import Command, Observation
 from toponav.navigation import make_navigator
 from toponav.navigation.base import Goal, Navigator, StartHint
 from toponav.ros import messages as M
-from toponav.ros.assembler import InputCounters, LatencyStats, ObservationAssembler
+from toponav.ros.assembler import InputCounters, LatencyStats, ObservationAssembler, status_state
 from toponav.ros.setup import NodeSetup, nest_dotted
-
-#: Status states (``idle``: no goal has been given yet).
-STATES = ("idle", "tracking", "lost", "driving", "reached", "failed")
 
 RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def status_state(started: bool, goal_active: bool, nav_state: NavState | None, localizer: str | None) -> str:
-    """The status topic's ``state`` from where the navigator stands."""
-    if not started:
-        return "idle"
-    if nav_state is NavState.LOST:
-        return "lost"
-    if nav_state is NavState.SUCCEEDED:
-        return "reached"
-    if nav_state is NavState.FAILED:
-        return "failed"
-    if goal_active:
-        return "driving"
-    return "lost" if localizer == "lost" else "tracking"
 
 
 class NavigatorNode(Node):
@@ -371,6 +353,8 @@ class NavigatorNode(Node):
         """Latency, input errors and steps, for ``--stats``."""
         return {
             "method": self.setup.method,
+            "params": self.setup.params,
+            "seed": self.setup.seed,
             "steps": self._steps,
             "latency": self.latency.summary(),
             "latency_s": [round(v, 7) for v in self.latency.samples],

@@ -18,7 +18,6 @@ from pathlib import Path
 import rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.utilities import get_message
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -26,6 +25,19 @@ from toponav.core.errors import OutputError, ToponavError
 
 #: Recorded when no topic is named: what ``toponav log localize`` and a look at the run need.
 DEFAULT_TOPICS = ("/scan", "/odom", "/ground_truth", "/toponav/pose", "/toponav/status", "/cmd_vel")
+
+
+def get_message(msgtype: str):
+    """The Python class of a ROS 2 message type ``pkg/msg/Name``."""
+    import importlib
+
+    pkg, kind, name = msgtype.split("/")
+    try:
+        return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    except (ImportError, AttributeError):
+        raise ToponavError(
+            f"message type {msgtype}: its package is not installed (pip install ros-{pkg.replace('_', '-')})"
+        ) from None
 
 
 class BagRecorder(Node):
@@ -59,7 +71,10 @@ class BagRecorder(Node):
             types = dict(self.get_topic_names_and_types())
             for topic in sorted(missing):
                 if topic in types and types[topic]:
-                    self._subscribe(topic, types[topic][0])
+                    try:
+                        self._subscribe(topic, types[topic][0])
+                    except ToponavError as err:
+                        self.get_logger().warning(f"{topic}: not recorded: {err}")
                     missing.discard(topic)
             if missing:
                 rclpy.spin_once(self, timeout_sec=0.1)

@@ -53,7 +53,7 @@ from toponav.eval.metrics import summarize
 from toponav.eval.scenario import Scenario
 from toponav.navigation.base import Goal
 from toponav.ros import messages as M
-from toponav.ros.assembler import seconds_to_stamp, stamp_to_seconds
+from toponav.ros.assembler import LatencyStats, seconds_to_stamp, stamp_to_seconds
 from toponav.sim.simulator import Simulator
 from toponav.sim.world import World
 
@@ -168,6 +168,8 @@ class Driver:
         self.ex.add_node(node)
         self._next = time.monotonic()
         self.resends = 0
+        self.round_trip = LatencyStats()
+        """Lockstep: wall time from publishing an observation to holding the node's command."""
 
     def spin_for(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -210,6 +212,7 @@ class Driver:
         """Publish the observation, get the command (per the timing mode), step the simulator."""
         n = self.node
         obs = n.sim.observe()
+        t_pub = time.perf_counter()
         n.publish_observation(obs)
         if self.lockstep:
             want = wire_time(obs.t)
@@ -224,6 +227,7 @@ class Driver:
 
             self.wait_for(answered, self.answer_timeout_s, f"no answer from the node to the scan at t={obs.t:.2f} s",
                           on_idle=resend)  # fmt: skip
+            self.round_trip.add(time.perf_counter() - t_pub)
             _, cmd = n.cmds.popleft()
         else:
             self._next += self.period
