@@ -80,6 +80,7 @@ def test_metric_closed_loop_by_name_and_by_pose_is_the_in_process_run_and_record
     assert done.returncode == 0, done.stdout + done.stderr
     doc = json.loads(out_json.read_text())
     assert doc["summary"]["scans"] == len(log.t)
+    assert doc["summary"]["median_error_m"] < 0.3, doc["summary"]
 
 
 @pytest.mark.slow
@@ -120,6 +121,12 @@ class _Probe:
         self.goal_pose = self.node.create_publisher(PoseStamped, "/goal_pose", RELIABLE)
         self.scan = self.node.create_publisher(LaserScan, "/scan", RELIABLE)
         self.odom = self.node.create_publisher(Odometry, "/odom", RELIABLE)
+        from geometry_msgs.msg import PoseWithCovarianceStamped, TransformStamped
+
+        self.poses: list = []
+        self.map_odom: list = []
+        self.node.create_subscription(PoseWithCovarianceStamped, "/toponav/pose", self.poses.append, RELIABLE)
+        self.node.create_subscription(TransformStamped, "/toponav/map_to_odom", self.map_odom.append, RELIABLE)
 
     def _on_status(self, msg):
         self.status = json.loads(msg.data)
@@ -198,6 +205,22 @@ def test_goals_and_bad_input_never_crash_the_node(tmp_path, monkeypatch):
         while len(probe.cmds) < 3 and time.monotonic() < end:
             probe.ex.spin_once(timeout_sec=0.05)
         assert len(probe.cmds) >= 3
+        # The estimate near the start (lobby), and the map -> odom transform of the same stamp.
+        assert probe.poses and probe.map_odom
+        p = probe.poses[-1].pose.pose.position
+        assert abs(p.x - 23.5) < 1.0 and abs(p.y - 3.0) < 1.0
+        assert probe.map_odom[-1].header.frame_id == "map" and probe.map_odom[-1].child_frame_id == "odom"
+        assert node.poll() is None
+
+        # `toponav ros goal`: refused with the known places (exit 1), or taken (exit 0).
+        env = ros_env(204)
+        run = [sys.executable, "-m", "toponav", "ros", "goal"]
+        bad = subprocess.run([*run, "kitchn"], env=env, capture_output=True, text=True, timeout=60)
+        assert bad.returncode == 1, bad.stdout + bad.stderr
+        assert "unknown place 'kitchn'; known:" in json.loads(bad.stdout)["note"]
+        ok = subprocess.run([*run, "--pose", "29.95,3.0"], env=env, capture_output=True, text=True, timeout=60)
+        assert ok.returncode == 0, ok.stdout + ok.stderr
+        assert json.loads(ok.stdout)["goal"] == "(29.95, 3.00)"
         assert node.poll() is None
     finally:
         probe.close()

@@ -232,6 +232,39 @@ def sim_cmd(
     raise typer.Exit(0 if ok else 1)
 
 
+@ros_app.command("goal", context_settings=ROS_CONTEXT)
+def goal_cmd(
+    ctx: typer.Context,
+    place: Annotated[str | None, typer.Argument(help="A place name (sent on /toponav/goal).")] = None,
+    pose: Annotated[str | None, typer.Option(help="X,Y[,THETA] in the map frame instead (sent on /goal_pose).")] = None,
+    wait: Annotated[float, typer.Option(help="Wait this long [s] for the node to take the goal.")] = 15.0,
+) -> None:
+    """Send a goal to a running node and print its answer (exit 1 when it refuses the goal)."""
+    ros_args = _ros_args(ctx)
+    if (place is None) == (pose is None):
+        raise ToponavError("give a PLACE name or --pose X,Y (not both)")
+    xy = None
+    if pose is not None:
+        try:
+            xy = [float(v) for v in pose.split(",")]
+        except ValueError:
+            xy = []
+        if len(xy) not in (2, 3):
+            raise ToponavError(f"--pose: expected X,Y or X,Y,THETA [m, m, rad], got {pose!r}")
+    if not wait > 0:
+        raise ToponavError(f"--wait: expected > 0 [s], got {wait}")
+    rclpy = _init(ros_args)
+    try:
+        from toponav.ros.goal import send_goal
+
+        status = send_goal(place, xy, wait)
+    finally:
+        rclpy.shutdown()
+    typer.echo(json.dumps(status))
+    refused = "rejected" in str(status.get("note", ""))
+    raise typer.Exit(1 if refused else 0)
+
+
 @ros_app.command("record", context_settings=ROS_CONTEXT)
 def record_cmd(
     ctx: typer.Context,

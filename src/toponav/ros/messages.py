@@ -15,7 +15,15 @@ import math
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Pose, PoseArray, PoseStamped, PoseWithCovarianceStamped, Quaternion, Twist
+from geometry_msgs.msg import (
+    Pose,
+    PoseArray,
+    PoseStamped,
+    PoseWithCovarianceStamped,
+    Quaternion,
+    TransformStamped,
+    Twist,
+)
 from nav_msgs.msg import MapMetaData, Odometry, Path
 from nav_msgs.msg import OccupancyGrid as GridMsg
 from sensor_msgs.msg import Image
@@ -189,6 +197,18 @@ def pose_cov_msg(t: float, pose: np.ndarray, particles: np.ndarray | None, frame
             for j in range(3):
                 cov[idx[i], idx[j]] = c[i, j]
     msg.pose.covariance = cov.ravel().tolist()
+    return msg
+
+
+def transform_msg(t: float, T_parent_child: np.ndarray, parent: str, child: str) -> TransformStamped:
+    """``TransformStamped`` of the planar pose ``T_parent_child`` ``(3,)``."""
+    msg = TransformStamped()
+    msg.header.stamp = stamp(t)
+    msg.header.frame_id = parent
+    msg.child_frame_id = child
+    msg.transform.translation.x = float(T_parent_child[0])
+    msg.transform.translation.y = float(T_parent_child[1])
+    msg.transform.rotation = yaw_quaternion(float(T_parent_child[2]))
     return msg
 
 

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from geometry_msgs.msg import PoseArray, PoseStamped, PoseWithCovarianceStamped, Twist
+from geometry_msgs.msg import PoseArray, PoseStamped, PoseWithCovarianceStamped, TransformStamped, Twist
 from nav_msgs.msg import OccupancyGrid as GridMsg
 from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType
@@ -87,8 +87,8 @@ class NavigatorNode(Node):
         self._started = False
         self._goal: Goal | None = None
         self._goal_active = False
-        self._pending_goal: Goal | None = None
         self._goal_seq = 0
+        self._rejected = 0
         self._last_t: float | None = None
         self._reason = ""
         self._note = ""
@@ -102,6 +102,7 @@ class NavigatorNode(Node):
         self.pub_cmd = self.create_publisher(Twist, "/cmd_vel", RELIABLE)
         self.pub_status = self.create_publisher(String, "/toponav/status", RELIABLE)
         self.pub_pose = self.create_publisher(PoseWithCovarianceStamped, "/toponav/pose", RELIABLE)
+        self.pub_map_odom = self.create_publisher(TransformStamped, "/toponav/map_to_odom", RELIABLE)
         self.pub_particles = self.create_publisher(PoseArray, "/toponav/particles", RELIABLE)
         self.pub_path = self.create_publisher(Path, "/toponav/path", RELIABLE)
         self.pub_graph = self.create_publisher(MarkerArray, "/toponav/graph", LATCHED)
@@ -161,25 +162,25 @@ class NavigatorNode(Node):
             self._step(obs)
 
     def _accept_goal(self, goal: Goal) -> None:
-        self._pending_goal = goal
         self._goal = goal
         self._goal_seq += 1
-        self._goal_active = True
-        self._reason = ""
         self._note = f"goal {goal.label()} accepted"
         self.get_logger().info(f"goal {goal.label()}")
+        self._apply_goal(goal)
         self._publish_status()
 
     def _on_goal(self, msg) -> None:
         name = str(msg.data).strip()
         if not name:
             self._bad("goal", "empty place name")
+            self._rejected += 1
             self._note = "goal rejected: empty place name"
             self._publish_status()
             return
         if name not in self.prior.places:
             known = ", ".join(sorted(self.prior.places)) or "none"
             self.counters.add("goal", "unknown place")
+            self._rejected += 1
             self._note = f"goal rejected: unknown place {name!r}; known: {known}"
             self.get_logger().warning(self._note)
             self._publish_status()
@@ -194,6 +195,7 @@ class NavigatorNode(Node):
             p = M.pose_from_msg(msg.pose)
         except M.BadMessage as err:
             self._bad("goal_pose", str(err))
+            self._rejected += 1
             self._note = f"goal rejected: {err}"
             self._publish_status()
             return
@@ -212,12 +214,12 @@ class NavigatorNode(Node):
         latest = self.assembler.latest_odom
         self._start = StartHint(pose=p, std=std)
         self._start_odom = None if latest is None else latest[1]
-        if self._started:
-            # Start afresh from the given pose, toward the current goal (if any).
-            self._started = False
-            if self._goal is not None and self._pending_goal is None:
-                self._pending_goal = self._goal
         self._note = f"initial pose ({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f})"
+        if self._started:
+            # Start afresh from the given pose: toward the current goal, or at the next goal.
+            self._started = False
+            if self._goal is not None and self._goal_active:
+                self._apply_goal(self._goal)
         self._publish_status()
 
     # -- the control cycle ---------------------------------------------------------------
@@ -229,11 +231,15 @@ class NavigatorNode(Node):
         delta = compose(inverse(self._start_odom), odom)
         return StartHint(pose=compose(h.pose, delta), std=h.std, place=h.place)
 
-    def _apply_goal(self, obs: Observation) -> None:
-        goal, self._pending_goal = self._pending_goal, None
+    def _apply_goal(self, goal: Goal) -> None:
+        """Start the method toward ``goal`` (the first time: from the start, carried by odometry to the
+        latest pose) or hand it the new goal; a method that cannot start reports it as ``failed``."""
+        self._goal_active, self._reason = True, ""
         try:
             if not self._started:
-                self.nav.reset(self.prior, self._start_hint(obs.odom), goal)
+                latest = self.assembler.latest_odom
+                hint = self._start if latest is None else self._start_hint(latest[1])
+                self.nav.reset(self.prior, hint, goal)
                 self._started = True
             else:
                 self.nav.set_goal(goal)
@@ -247,8 +253,6 @@ class NavigatorNode(Node):
         t_recv = self._recv.pop(obs.t, time.perf_counter())
         if len(self._recv) > 100:
             self._recv.clear()
-        if self._pending_goal is not None:
-            self._apply_goal(obs)
         cmd = Command(0.0, 0.0)
         if self._started and self._goal_active:
             try:
@@ -268,7 +272,7 @@ class NavigatorNode(Node):
         if self._steps % 20 == 0:
             self._latency_summary = self.latency.summary()
         self._publish_status()
-        self._publish_outputs(obs.t)
+        self._publish_outputs(obs.t, obs.odom)
 
     # -- outputs ---------------------------------------------------------------------------
     def status(self) -> dict[str, Any]:
@@ -276,8 +280,6 @@ class NavigatorNode(Node):
         nav_state = self.nav.status.state if self._started else None
         localizer = self.nav.localizer_state() if self._started else None
         state = status_state(self._started, self._goal_active, nav_state, localizer)
-        if self._pending_goal is not None:
-            state = "driving"  # taken, applied at the next scan
         if self._goal is not None and not self._goal_active and not self._started and self._reason:
             state = "failed"
         reason = self._reason
@@ -289,6 +291,7 @@ class NavigatorNode(Node):
             "reason": reason,
             "note": self._note,
             "goal_seq": self._goal_seq,
+            "goals_rejected": self._rejected,
             "t": self._last_t,
             "steps": self._steps,
             "method": self.setup.method,
@@ -327,14 +330,17 @@ class NavigatorNode(Node):
             self.get_logger().warning(f"no graph to show: {err}")
             return None
 
-    def _publish_outputs(self, t: float) -> None:
+    def _publish_outputs(self, t: float, odom: np.ndarray) -> None:
         if not self._started:
             return
         est = self.nav.estimate()
         tele = self.nav.telemetry()
         parts = tele.get("particles")
         if est is not None:
-            self.pub_pose.publish(M.pose_cov_msg(t, np.asarray(est, dtype=np.float64), parts))
+            est = np.asarray(est, dtype=np.float64)
+            self.pub_pose.publish(M.pose_cov_msg(t, est, parts))
+            # The transform a tf publisher would send: T_map_odom = T_map_base * inverse(T_odom_base).
+            self.pub_map_odom.publish(M.transform_msg(t, compose(est, inverse(odom)), "map", "odom"))
         hz = float(self.get_parameter("particles_hz").value)
         if parts is not None and hz > 0 and t - self._last_particles_t >= 1.0 / hz:
             self._last_particles_t = t
