@@ -47,7 +47,10 @@ def test_metric_closed_loop_by_name_and_by_pose_is_the_in_process_run_and_record
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
     try:
-        by_name = ros_trial(path, 0, domain_id=201, goals="name", timeout_s=400, workdir=tmp_path / "name")
+        by_name = ros_trial(
+            path, 0, domain_id=201, goals="name", timeout_s=400, workdir=tmp_path / "name",
+            node_args=("--ros-args", "-p", "use_sim_time:=true"),
+        )  # fmt: skip
     finally:
         rec.send_signal(signal.SIGINT)
         out, _ = rec.communicate(timeout=30)
@@ -58,7 +61,8 @@ def test_metric_closed_loop_by_name_and_by_pose_is_the_in_process_run_and_record
     assert node["steps"] > 100 and node["input_errors"] == {}
     # The referee ends a task on the truth (as the runner does), maybe before the node says "reached".
     assert node["status"]["state"] in ("driving", "reached") and node["status"]["goal"] == "storage-1"
-    # The same seed with goals as poses: message time only, so the very same run, record for record.
+    # The same seed with goals as poses (and the node on its wall clock): message time only, so the
+    # very same run, record for record.
     by_pose = ros_trial(path, 0, domain_id=201, goals="pose", timeout_s=400, workdir=tmp_path / "pose")
     assert by_pose["results"]["goals_by"] == "pose"
     assert by_pose["records"] == by_name["records"]
@@ -173,6 +177,9 @@ def test_goals_and_bad_input_never_crash_the_node(tmp_path, monkeypatch):
 
         good = LaserScan(np.full(360, 4.0), np.linspace(-2.356, 2.356, 360), 0.05, 10.0)
         short = LaserScan(np.full(10, 4.0), np.linspace(-2.356, 2.356, 10), 0.05, 10.0)
+        # No --robot: the first scan describes the lidar (360 beams over 270 deg) ...
+        probe.scan.publish(M.scan_msg(0.2, good))
+        # ... and a later one of another beam count is refused.
         probe.scan.publish(M.scan_msg(0.5, short))
         bad_odom = M.odom_msg(0.5, np.array([np.nan, 0.0, 0.0]))
         probe.odom.publish(bad_odom)
@@ -199,8 +206,9 @@ def test_goals_and_bad_input_never_crash_the_node(tmp_path, monkeypatch):
             t = 1.0 + 0.1 * k
             probe.odom.publish(M.odom_msg(t, np.zeros(3)))
             probe.scan.publish(M.scan_msg(t, good))
-        s = probe.wait(lambda s: s["steps"] >= 3, 60, "three control cycles")
-        assert s["state"] in ("driving", "lost") and s["t"] == pytest.approx(1.2)
+        s = probe.wait(lambda s: s["t"] is not None and s["t"] >= 1.2 - 1e-9, 60, "the control cycles")
+        # The scan of 0.2 s waited for odometry and went with the first pose; then one step per scan.
+        assert s["steps"] == 4 and s["state"] in ("driving", "lost")
         end = time.monotonic() + 10
         while len(probe.cmds) < 3 and time.monotonic() < end:
             probe.ex.spin_once(timeout_sec=0.05)
@@ -228,5 +236,38 @@ def test_goals_and_bad_input_never_crash_the_node(tmp_path, monkeypatch):
         out, _ = node.communicate(timeout=30)
     assert node.returncode == 0, out
     doc = json.loads(stats.read_text())
-    assert doc["params"] == {"particles": 500} and doc["steps"] >= 3
+    assert doc["params"] == {"particles": 500} and doc["steps"] == 4
+    assert doc["lidar"] == {"beams": 360, "fov_deg": pytest.approx(np.rad2deg(2 * 2.356), abs=0.01)}
     assert doc["input_errors"]["scan"] == {"10 beams, expected 360": 1}
+
+
+def test_a_free_running_robot_stops_on_a_signal_without_a_traceback(tmp_path):
+    path = write_scenarios(tmp_path / "sc", ["metric"])["metric"]
+    sim = subprocess.Popen(
+        [sys.executable, "-m", "toponav", "ros", "sim", str(path), "--real-time-factor", "5"],
+        env=ros_env(205), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )  # fmt: skip
+    first = sim.stdout.readline()
+    assert "robot up (real-time factor 5)" in first, first
+    time.sleep(1.0)
+    sim.send_signal(signal.SIGTERM)
+    out, _ = sim.communicate(timeout=30)
+    assert sim.returncode == 0, first + out
+    assert "Traceback" not in out and "stopped at t = " in out, out
+    # No node answered: the robot stood still (its commands timed out to a stop).
+    assert "after 0.0 m, 0 collisions" in out, out
+
+
+def test_camera_images_reach_the_node_with_their_scans(tmp_path):
+    """A robot with a camera: the node holds each scan for the image of its time (require_image)."""
+    import yaml
+
+    path = write_scenarios(tmp_path / "sc", ["metric"], tasks=["office-101"])["metric"]
+    doc = yaml.safe_load(path.read_text())
+    doc["robot"]["camera"] = {"width": 64, "height": 16}
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    run = ros_trial(path, 0, domain_id=206, timeout_s=400, workdir=tmp_path / "run")
+    assert run["records"][0]["success"], run["records"]
+    node = run["node"]
+    assert node["steps"] > 50 and node["input_errors"] == {}, node["input_errors"]
+    assert node["received"]["with_image"] == node["steps"] <= node["received"]["scan"], node["received"]

@@ -42,11 +42,10 @@ def _ros_args(ctx: typer.Context) -> list[str]:
     return extra
 
 
-def _init(ros_args: list[str]):
-    import toponav.ros
+def _session(ros_args: list[str]):
+    from toponav.ros import session
 
-    toponav.ros.init(ros_args)
-    return toponav.ros
+    return session(ros_args)
 
 
 @ros_app.command("node", context_settings=ROS_CONTEXT)
@@ -104,8 +103,7 @@ def node_cmd(
             method=method, prior_kind=prior_kind, map_path=map_path, places_path=places, params_path=params,
             robot_path=robot, start=start, start_place=start_place, topomap=topomap, seed=seed,
         )  # fmt: skip
-    rclpy = _init(ros_args)
-    try:
+    with _session(ros_args):
         if setup.scenario is not None:
             from toponav.eval.runner import warm_up
 
@@ -133,8 +131,6 @@ def node_cmd(
 
                 atomic_write_text(stats, json.dumps(doc, indent=1) + "\n")
             node.destroy_node()
-    finally:
-        rclpy.shutdown()
 
 
 @ros_app.command("sim", context_settings=ROS_CONTEXT)
@@ -181,8 +177,7 @@ def sim_cmd(
     if not wait_node > 0:
         raise ToponavError(f"--wait-node: expected > 0 [s], got {wait_node}")
     sc = load_scenario(scenario)
-    rclpy = _init(ros_args)
-    try:
+    with _session(ros_args):
         from toponav.ros.sim_node import Driver, SimRobotNode, results_document, run_free, run_tasks
 
         node = SimRobotNode(sc, seed)
@@ -191,9 +186,15 @@ def sim_cmd(
         console.print(f"{sc.name}: robot up ({mode}), seed {seed}", markup=False, highlight=False)
         try:
             if not tasks:
-                if lockstep:
-                    driver.wait_for_node(wait_node, None)
-                run_free(driver, duration)
+                try:
+                    if lockstep:
+                        driver.wait_for_node(wait_node, None)
+                    run_free(driver, duration)
+                except KeyboardInterrupt:
+                    pass  # Ctrl-C (or SIGTERM) is how a free-running robot stops
+                sim = node.sim
+                console.print(f"stopped at t = {sim.t:.1f} s after {sim.distance_travelled:.1f} m, "
+                              f"{sim.collision_count} collisions", markup=False, highlight=False)  # fmt: skip
                 return
             driver.wait_for_node(wait_node, goals)
             t0 = time.monotonic()
@@ -227,8 +228,6 @@ def sim_cmd(
         finally:
             driver.close()
             node.destroy_node()
-    finally:
-        rclpy.shutdown()
     raise typer.Exit(0 if ok else 1)
 
 
@@ -253,13 +252,10 @@ def goal_cmd(
             raise ToponavError(f"--pose: expected X,Y or X,Y,THETA [m, m, rad], got {pose!r}")
     if not wait > 0:
         raise ToponavError(f"--wait: expected > 0 [s], got {wait}")
-    rclpy = _init(ros_args)
-    try:
+    with _session(ros_args):
         from toponav.ros.goal import send_goal
 
         status = send_goal(place, xy, wait)
-    finally:
-        rclpy.shutdown()
     typer.echo(json.dumps(status))
     refused = "rejected" in str(status.get("note", ""))
     raise typer.Exit(1 if refused else 0)
@@ -296,8 +292,7 @@ def record_cmd(
     if not out.absolute().parent.is_dir():
         raise ToponavError(f"{out}: folder {out.absolute().parent} does not exist")
     check_output_dir(out.absolute().parent, "OUT")
-    rclpy = _init(ros_args)
-    try:
+    with _session(ros_args):
         from toponav.ros.record import DEFAULT_TOPICS, BagRecorder, record_until
 
         rec = BagRecorder(out, list(topic) if topic else list(DEFAULT_TOPICS), storage=storage)
@@ -313,5 +308,3 @@ def record_cmd(
             rec.destroy_node()
         counts = ", ".join(f"{t} {n}" for t, n in sorted(rec.counts.items()))
         console.print(f"bag: {path} ({counts or 'no messages'})", markup=False, highlight=False)
-    finally:
-        rclpy.shutdown()

@@ -13,6 +13,9 @@ rclpy (an import-linter contract).
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 from toponav.core.errors import ToponavError
 
 INSTALL_HINT = 'pip install "toponav[ros]"'
@@ -54,3 +57,23 @@ def shutdown() -> None:
 
     if rclpy.ok():
         rclpy.shutdown()
+
+
+@contextmanager
+def session(ros_args: list[str]) -> Iterator[None]:
+    """rclpy started for the block and stopped after it. A signal (Ctrl-C, SIGTERM) shuts the context
+    down under the running code: whatever that code then raises, it leaves as a KeyboardInterrupt
+    (the CLI's "interrupted"), never a traceback."""
+    init(ros_args)
+    import rclpy
+
+    try:
+        yield
+    except (KeyboardInterrupt, ToponavError):
+        raise
+    except Exception:
+        if not rclpy.ok():
+            raise KeyboardInterrupt from None
+        raise
+    finally:
+        shutdown()

@@ -27,14 +27,6 @@ from toponav.core.errors import ToponavError
 from toponav.io.ros_map import load_ros_map
 from toponav.sim.worlds import world_path
 
-#: The office-loop places the comparison uses (world frame = plan frame in the bundled world).
-PLACES = {
-    "lobby": (23.5, 3.0),
-    "storage-1": (17.8, 3.0),
-    "office-101": (29.95, 3.0),
-    "meeting-b": (13.45, 4.6),
-    "corridor-southeast": (37.0, 7.0),
-}
 DEFAULT_TASKS = ("office-101", "storage-1")
 LIDAR_METHODS = ("metric", "topometric", "sketch")
 
@@ -60,8 +52,14 @@ def write_scenarios(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     d = world_path("office-loop")
-    used = {"lobby", *tasks}
-    places = {n: PLACES[n] for n in sorted(used)}
+    # World frame = plan frame in the bundled world: one position per place serves both.
+    known = yaml.safe_load((d / "places.yaml").read_text())["places"]
+    unknown = sorted(set(tasks) - set(known))
+    if unknown:
+        raise ToponavError(
+            f"tasks: unknown office-loop place(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
+        )
+    places = {n: tuple(known[n]) for n in sorted({"lobby", *tasks})}
     robot = {"radius": 0.25, "max_speed": 0.6, "lidar": {"beams": 360, "fov_deg": 270, "max_range": 10.0}}
     paths: dict[str, Path] = {}
     for method in methods:

@@ -171,12 +171,20 @@ def command_from_twist(msg) -> Command:
     return Command(v, w)
 
 
-def lidar_from_msg(msg) -> LidarSpec:
-    """A :class:`LidarSpec` describing the scans of ``msg`` (beam count, field of view, limits)."""
+def lidar_from_msg(msg, T_base_laser=(0.0, 0.0, 0.0)) -> LidarSpec:
+    """A :class:`LidarSpec` describing the scans of ``msg`` (beam count, field of view, limits);
+    :class:`BadMessage` (or :class:`~toponav.core.errors.ConfigError`) when they make no lidar."""
     n = len(msg.ranges)
     fov = abs(float(msg.angle_increment)) * max(n - 1, 1)
-    return LidarSpec(beams=n, fov_deg=float(min(np.rad2deg(fov), 360.0)), max_range=float(msg.range_max),
-                     min_range=float(msg.range_min))  # fmt: skip
+    if not (math.isfinite(fov) and fov > 0.0):
+        raise BadMessage(f"angle_increment {msg.angle_increment}")
+    return LidarSpec(
+        beams=n,
+        fov_deg=float(min(np.rad2deg(fov), 360.0)),
+        max_range=float(msg.range_max),
+        min_range=float(msg.range_min),
+        T_base_laser=tuple(float(v) for v in T_base_laser),
+    )
 
 
 # -- outputs -------------------------------------------------------------------------------

@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import json
 import time
+from collections import Counter
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -74,9 +76,11 @@ class NavigatorNode(Node):
         self.prior = setup.prior
         self.beams = int(setup.robot.lidar.beams)
         self.T_base_laser = np.asarray(self.get_parameter("laser_offset").value, dtype=np.float64).reshape(3)
-        _, nav_rng = spawn_rngs(setup.seed, 2)
-        self.nav: Navigator = make_navigator(setup.method, setup.robot, setup.params, nav_rng)
+        self.nav: Navigator = self._make_navigator()
+        self._lidar_pending = setup.lidar_from_scan
         self.counters = InputCounters()
+        self.received: Counter = Counter()
+        """Messages that arrived per topic (``scan``, ``odom``, ``image``, ...) and ``with_image`` steps."""
         self.assembler = ObservationAssembler(
             self.counters, require_image=bool(self.get_parameter("require_image").value)
         )
@@ -118,6 +122,26 @@ class NavigatorNode(Node):
         # A heartbeat on the wall clock: the status reaches late subscribers even while no scan comes.
         self.create_timer(1.0, self._publish_status, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
+    def _make_navigator(self) -> Navigator:
+        _, nav_rng = spawn_rngs(self.setup.seed, 2)
+        return make_navigator(self.setup.method, self.setup.robot, self.setup.params, nav_rng)
+
+    def _adopt_lidar(self, msg) -> None:
+        """Without a robot description: the lidar of the first usable scan becomes the robot's."""
+        self._lidar_pending = False
+        try:
+            lidar = M.lidar_from_msg(msg, self.T_base_laser)
+        except (ToponavError, M.BadMessage) as err:
+            self._bad("scan", f"cannot describe the lidar: {err}")
+            return
+        self.setup = replace(self.setup, robot=replace(self.setup.robot, lidar=lidar))
+        self.beams = lidar.beams
+        self.nav = self._make_navigator()
+        self.get_logger().info(
+            f"lidar from the first scan: {lidar.beams} beams over {lidar.fov_deg:.1f} deg, "
+            f"range [{lidar.min_range:g}, {lidar.max_range:g}] m"
+        )
+
     def _param_default(self, name: str, value) -> None:
         if not self.has_parameter(name):
             self.declare_parameter(name, value)
@@ -131,6 +155,9 @@ class NavigatorNode(Node):
 
     def _on_scan(self, msg) -> None:
         t_recv = time.perf_counter()
+        self.received["scan"] += 1
+        if self._lidar_pending and not self._started and len(msg.ranges) > 0:
+            self._adopt_lidar(msg)
         try:
             t, scan = M.scan_from_msg(msg, self.T_base_laser, self.beams)
         except M.BadMessage as err:
@@ -142,6 +169,7 @@ class NavigatorNode(Node):
             self._step(obs)
 
     def _on_odom(self, msg) -> None:
+        self.received["odom"] += 1
         try:
             t, pose = M.odom_from_msg(msg)
         except M.BadMessage as err:
@@ -153,6 +181,7 @@ class NavigatorNode(Node):
             self._step(obs)
 
     def _on_image(self, msg) -> None:
+        self.received["image"] += 1
         try:
             t, img = M.image_from_msg(msg)
         except M.BadMessage as err:
@@ -251,6 +280,8 @@ class NavigatorNode(Node):
 
     def _step(self, obs: Observation) -> None:
         t_recv = self._recv.pop(obs.t, time.perf_counter())
+        if obs.image is not None:
+            self.received["with_image"] += 1
         if len(self._recv) > 100:
             self._recv.clear()
         cmd = Command(0.0, 0.0)
@@ -365,6 +396,8 @@ class NavigatorNode(Node):
             "latency": self.latency.summary(),
             "latency_s": [round(v, 7) for v in self.latency.samples],
             "input_errors": self.counters.as_dict(),
+            "received": dict(sorted(self.received.items())),
+            "lidar": {"beams": self.beams, "fov_deg": round(float(self.setup.robot.lidar.fov_deg), 3)},
             "status": self.status(),
         }
 

@@ -40,6 +40,9 @@ class NodeSetup:
     scenario: Scenario | None = None
     source: str = ""
     extras: dict[str, Any] = field(default_factory=dict)
+    lidar_from_scan: bool = False
+    """No robot description was given: the node takes the lidar (beam count, field of view, range
+    limits) from the first scan, and holds every later scan to it."""
 
     def with_params(self, overrides: dict[str, Any]) -> NodeSetup:
         """A copy whose method parameters are these ``overrides`` over the current ones (checked)."""
@@ -192,7 +195,9 @@ def setup_from_files(
             raise ConfigError(f"--start-place: unknown place {start_place!r}; known: {known}")
         pose = np.array([*places[start_place], 0.0])
     hint = StartHint(pose=pose, place=start_place)
-    return NodeSetup(method, prior, robot, params, hint, int(seed), None, source=str(map_path))
+    return NodeSetup(
+        method, prior, robot, params, hint, int(seed), None, source=str(map_path), lidar_from_scan=robot_path is None
+    )
 
 
 def nest_dotted(flat: dict[str, Any]) -> dict[str, Any]:

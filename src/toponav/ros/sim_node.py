@@ -37,7 +37,7 @@ import numpy as np
 import rclpy
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -95,6 +95,7 @@ class SimRobotNode(Node):
         self.bad_cmds = 0
         self._last_cmd: tuple[float, Command] | None = None
         self._last_scan = None
+        self._last_image = None
         self._cmd = Command(0.0, 0.0)
 
     def _on_cmd(self, msg) -> None:
@@ -122,13 +123,18 @@ class SimRobotNode(Node):
         truth = M.odom_msg(t, self.sim.truth)
         truth.header.frame_id = "world"
         self.pub_truth.publish(truth)
+        self._last_image = None
         if obs.image is not None:
-            self.pub_image.publish(M.image_msg(t, obs.image))
+            self._last_image = M.image_msg(t, obs.image)
+            self.pub_image.publish(self._last_image)
         if obs.scan is not None:
             self._last_scan = M.scan_msg(t, obs.scan)
             self.pub_scan.publish(self._last_scan)
 
     def resend_scan(self) -> None:
+        """Publish the last image and scan again (a node that had them drops the copies)."""
+        if self._last_image is not None:
+            self.pub_image.publish(self._last_image)
         if self._last_scan is not None:
             self.pub_scan.publish(self._last_scan)
 
@@ -171,13 +177,20 @@ class Driver:
         self.round_trip = LatencyStats()
         """Lockstep: wall time from publishing an observation to holding the node's command."""
 
+    def spin_once(self, timeout_s: float) -> None:
+        """Handle what has arrived; a shutdown of the context (Ctrl-C, SIGTERM) is a KeyboardInterrupt."""
+        try:
+            self.ex.spin_once(timeout_sec=timeout_s)
+        except ExternalShutdownException:
+            raise KeyboardInterrupt from None
+
     def spin_for(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while True:
             left = end - time.monotonic()
             if left <= 0:
                 return
-            self.ex.spin_once(timeout_sec=min(left, 0.05))
+            self.spin_once(min(left, 0.05))
 
     def wait_for(self, cond: Callable[[], bool], timeout_s: float, what: str, on_idle: Callable | None = None) -> None:
         start = time.monotonic()
@@ -191,7 +204,7 @@ class Driver:
             if on_idle is not None and now - last > RESEND_AFTER_S:
                 on_idle()
                 last = now
-            self.ex.spin_once(timeout_sec=0.02)
+            self.spin_once(0.02)
 
     def wait_for_node(self, timeout_s: float, goals: str | None) -> None:
         """Until a node subscribes to the robot's topics and publishes ``/cmd_vel`` and its status."""
