@@ -37,6 +37,20 @@ def _same_run(local, ros) -> None:
             assert abs(a["time_s"] - b["time_s"]) < 5.0, (a, b)
 
 
+def _clean_input(run) -> None:
+    """No input error, but for the copies of scans (and images) the simulator resent in lockstep after
+    2 s without an answer (a loaded machine), which the node drops as stale."""
+    resends = run["results"]["resends"]
+    errs = run["node"]["input_errors"]
+    stale = {
+        "scan": {"stamp not after the previous scan": resends},
+        "image": {"stamp not after the previous one": resends},
+    }
+    for topic, reasons in errs.items():
+        allowed = stale.get(topic, {})
+        assert set(reasons) <= set(allowed) and all(n <= allowed[k] for k, n in reasons.items()), errs
+
+
 def test_metric_closed_loop_by_name_and_by_pose_is_the_in_process_run_and_records_a_bag(tmp_path):
     path = write_scenarios(tmp_path / "sc", ["metric"])["metric"]
     local = run_trial(load_scenario(path), 0).records
@@ -58,7 +72,8 @@ def test_metric_closed_loop_by_name_and_by_pose_is_the_in_process_run_and_record
     _same_run(local, by_name["records"])
     assert all(r["success"] for r in by_name["records"]), by_name["records"]
     node = by_name["node"]
-    assert node["steps"] > 100 and node["input_errors"] == {}
+    assert node["steps"] > 100
+    _clean_input(by_name)
     # The referee ends a task on the truth (as the runner does), maybe before the node says "reached".
     assert node["status"]["state"] in ("driving", "reached") and node["status"]["goal"] == "storage-1"
     # The same seed with goals as poses (and the node on its wall clock): message time only, so the
@@ -202,12 +217,16 @@ def test_goals_and_bad_input_never_crash_the_node(tmp_path, monkeypatch):
         probe.wait(lambda s: s["goal_seq"] == 1 and s["goal"] == "(29.95, 3.00)", 20, "the pose goal")
         probe.goal.publish(String(data="office-101"))
         probe.wait(lambda s: s["goal_seq"] == 2 and s["goal"] == "office-101", 20, "the named goal")
+        # The scan of 0.2 s waited for odometry: it goes with the first pose that comes.
+        probe.odom.publish(M.odom_msg(1.0, np.zeros(3)))
+        probe.wait(lambda s: s["steps"] == 1 and s["t"] == pytest.approx(0.2), 60, "the waiting scan's step")
         for k in range(3):
             t = 1.0 + 0.1 * k
-            probe.odom.publish(M.odom_msg(t, np.zeros(3)))
+            if k:
+                probe.odom.publish(M.odom_msg(t, np.zeros(3)))
             probe.scan.publish(M.scan_msg(t, good))
         s = probe.wait(lambda s: s["t"] is not None and s["t"] >= 1.2 - 1e-9, 60, "the control cycles")
-        # The scan of 0.2 s waited for odometry and went with the first pose; then one step per scan.
+        # One step per scan (a scan that overtakes its odometry goes with the latest pose).
         assert s["steps"] == 4 and s["state"] in ("driving", "lost")
         end = time.monotonic() + 10
         while len(probe.cmds) < 3 and time.monotonic() < end:
@@ -269,5 +288,6 @@ def test_camera_images_reach_the_node_with_their_scans(tmp_path):
     run = ros_trial(path, 0, domain_id=206, timeout_s=400, workdir=tmp_path / "run")
     assert run["records"][0]["success"], run["records"]
     node = run["node"]
-    assert node["steps"] > 50 and node["input_errors"] == {}, node["input_errors"]
+    assert node["steps"] > 50
+    _clean_input(run)
     assert node["received"]["with_image"] == node["steps"] <= node["received"]["scan"], node["received"]
