@@ -34,6 +34,35 @@ if "test-ram" not in NAVIGATORS:
             return Command(self.config.speed, 0.0)
 
 
+if "test-dead-reckoning" not in NAVIGATORS:
+
+    @register_navigator("test-dead-reckoning")
+    class _DeadReckoning(Navigator):
+        """Drives a gentle arc; its estimate is the start pose composed with the odometry."""
+
+        Config = _RamConfig
+
+        def reset(self, prior, start, goal):
+            self._status = NavStatus.running()
+            self._start = np.asarray(start.pose, dtype=np.float64)
+            self._o0 = None
+            self._est = None
+
+        def set_goal(self, goal):
+            self._status = NavStatus.running()
+
+        def step(self, obs):
+            from toponav.core.se2 import compose, relative
+
+            if self._o0 is None:
+                self._o0 = np.asarray(obs.odom, dtype=np.float64).copy()
+            self._est = compose(self._start, relative(self._o0, np.asarray(obs.odom, dtype=np.float64)))
+            return Command(0.4, 0.3)
+
+        def estimate(self):
+            return None if self._est is None else self._est.copy()
+
+
 @pytest.fixture
 def box_scenario(scenario_dir, good_yaml):
     _, write = scenario_dir
@@ -85,3 +114,17 @@ def test_report_files(box_scenario, tmp_path):
     assert (out / "trajectory_seed0.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     md = (out / "report.md").read_text()
     assert "trajectory_seed0.png" in md and "| a -> b |" in md
+
+
+def test_truth_and_estimate_are_paired_at_the_observation(scenario_dir, good_yaml):
+    """With exact odometry, a dead-reckoning estimate equals the pose its observation was taken at."""
+    _, write = scenario_dir
+    text = good_yaml.replace("method: metric", "method: test-dead-reckoning").replace(
+        "robot: {radius: 0.2,", "robot: {odom_noise: [0, 0, 0, 0], radius: 0.2,"
+    ).replace("time_per_task_s: 120", "time_per_task_s: 3")
+    sc = load_scenario(write(text)).with_overrides(trials=1)
+    trial = run_trial(sc, 0)
+    np.testing.assert_allclose(trial.truth[0], sc.start_world, atol=1e-12)
+    assert np.hypot(*np.diff(trial.truth[:, :2], axis=0).T).max() > 0.03  # the robot moves 4 cm a step
+    np.testing.assert_allclose(trial.estimate, trial.truth, atol=1e-9)
+    assert trial.records[0]["localization_error_max_m"] < 1e-9

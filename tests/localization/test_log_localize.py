@@ -361,7 +361,9 @@ def test_tracking_on_an_intel_excerpt():
 @needs_data
 @pytest.mark.realdata
 def test_tracking_raw_wean_odometry_on_the_wean_map():
-    """Raw odometry, the 25 cm laser offset and the map layout together: the scans keep fitting."""
+    """Raw odometry, the 25 cm laser offset and the map layout together: the scans keep fitting.
+
+    The end-pose check is a regression test (the filter against its own earlier output)."""
     from toponav.io.cmu import read_wean_map
     from toponav.io.logs import read_log
 
@@ -373,6 +375,8 @@ def test_tracking_raw_wean_odometry_on_the_wean_map():
     res = localize_log(log, grid, cfg, seed=0)
     s = res.summary
     assert s["fit_median"] > 0.95 and s["converged"] and s["convergence_time_s"] < 2.0
+    # Regression check, not ground truth: the Wean logs have no reference poses, and (43.1, 39.8) is
+    # where this filter itself ended on these 150 scans when the test was written.
     assert np.hypot(*(res.estimate[-1, :2] - [43.1, 39.8])) < 0.5
     # a start 0.5 rad off fits worse
     off = localize_log(

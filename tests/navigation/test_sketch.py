@@ -7,8 +7,10 @@ import yaml
 from toponav.core.errors import ConfigError, ScenarioError
 from toponav.core.types import RobotSpec
 from toponav.eval.runner import run_trial
+from toponav.eval.sketch_bench import true_scales
 from toponav.eval.scenario import load_scenario
 from toponav.io.ros_map import load_ros_map
+from toponav.maps.sketch import dominant_direction
 from toponav.navigation import NAVIGATORS
 from toponav.navigation.base import Goal, Prior, StartHint
 from toponav.navigation.sketch import SketchConfig, SketchNavigator
@@ -52,8 +54,23 @@ def test_sketch_reaches_a_room_on_a_fair_sketch(office_sketch):
     # The per-step scale estimates come back as traces, one value per step, and stay plausible.
     a, b = res.traces["scale_a"], res.traces["scale_b"]
     assert len(a) == len(res.truth) and np.all(np.isfinite(a[1:]))
-    true = sk.warp.local_scale(res.truth[:, :2])
-    assert np.median(np.abs(np.sort(np.stack([a, b], 1), axis=1) / np.sort(true, axis=1) - 1)) < 0.25
+    # Each estimated scale against the true scale along the same axis (the navigator's axes follow
+    # the sketch's dominant direction), once the robot has driven 5 m. This route runs along the
+    # first axis (10 m of it, 7 m along the second): that scale must be right (a swap of the axes
+    # fails); the second, driven along in short legs, only plausible.
+    phi = dominant_direction(sk.grid)
+    est = np.stack([a, b], 1)
+    true = true_scales(sk, res.truth[:, :2], phi)
+    step = np.diff(res.truth[:, :2], axis=0)
+    travelled = np.concatenate([[0.0], np.cumsum(np.hypot(*step.T))])
+    along = np.abs(step @ np.array([[np.cos(phi), -np.sin(phi)], [np.sin(phi), np.cos(phi)]])).sum(axis=0)
+    i = int(np.argmax(along))
+    assert along[i] > along[1 - i]
+    keep = travelled >= 5.0
+    err = np.median(np.abs(est[keep, i] / true[keep, i] - 1.0))
+    swapped = np.median(np.abs(est[keep, i] / true[keep, 1 - i] - 1.0))
+    assert err < 0.10 and err < swapped, (err, swapped)
+    assert np.median(np.abs(est[keep, 1 - i] / true[keep, 1 - i] - 1.0)) < 0.5
 
 
 def test_sketch_needs_a_known_start(office_sketch):

@@ -44,12 +44,13 @@ class Snapshot:
 class TrialResult:
     """One trial: its task records and what the plots need.
 
-    ``truth`` is ``(K, 3)`` ``T_world_base`` per step; ``estimate`` is ``(K, 3)``
-    ``T_map_base`` (NaN where the navigator had none); ``task_index`` ``(K,)``
+    ``truth`` is ``(K, 3)`` ``T_world_base`` per step, the pose each step's observation was
+    taken at; ``estimate`` is ``(K, 3)`` ``T_map_base``, the navigator's estimate of that same
+    pose after the step (NaN where the navigator had none); ``task_index`` ``(K,)``
     tells which task each step belonged to; ``traces`` holds the navigator's
     per-step scalars (:meth:`~toponav.navigation.base.Navigator.trace`), ``(K,)`` each;
-    ``people`` is ``(K, N, 2)``, the positions [m] of the scenario's N people per
-    step (``(0, 0, 2)`` without people).
+    ``people`` is ``(K, N, 2)``, the positions [m] of the scenario's N people at each
+    step's observation (``(0, 0, 2)`` without people).
     """
 
     seed: int
@@ -151,8 +152,11 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
             obs = sim.observe()
             cmd = nav.step(obs)
             e = nav.estimate()
+            # The estimate is of the pose the observation was taken at: pair it with that truth,
+            # before the command moves the robot on.
+            pose, t_obs = sim.truth.copy(), sim.t
             sim.step(cmd)
-            truth.append(sim.truth.copy())
+            truth.append(pose)
             est.append(nan3 if e is None else np.asarray(e, dtype=np.float64))
             tr = nav.trace()
             for key in sorted(tr.keys() - traces.keys()):
@@ -160,17 +164,17 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
             for key, values in traces.items():
                 values.append(float(tr.get(key, np.nan)))
             task_of_step.append(ti)
-            step_t.append(sim.t)
+            step_t.append(t_obs)
             step_lost.append(nav.status.state is NavState.LOST)
             step_coll.append(sim.collision_count > coll_seen)
             coll_seen = sim.collision_count
-            step_err.append(float(distance(e, sim.truth)) if scenario.same_frame and e is not None else np.nan)
+            step_err.append(float(distance(e, pose)) if scenario.same_frame and e is not None else np.nan)
             if scenario.same_frame and e is not None:
-                loc_err.append(float(distance(e, sim.truth)))
+                loc_err.append(float(distance(e, pose)))
             if k in snap_at:
                 parts = nav.telemetry().get("particles")
                 if parts is not None:
-                    snapshots.append(Snapshot(sim.t, _subsample(parts, seed * 1000 + len(snapshots))))
+                    snapshots.append(Snapshot(t_obs, _subsample(parts, seed * 1000 + len(snapshots))))
             if sim.collision_count > coll0:
                 reason = "collision"
                 break
@@ -230,7 +234,7 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
         task_index=np.array(task_of_step, dtype=np.int32),
         snapshots=snapshots,
         collisions=list(sim.collisions),
-        people=sim.people_trajectory[1:] if sim.crowd is not None else np.zeros((0, 0, 2)),
+        people=sim.people_trajectory[:-1] if sim.crowd is not None else np.zeros((0, 0, 2)),
         traces={k: np.array(v, dtype=np.float64) for k, v in traces.items()},
         kidnap=kidnap,
     )

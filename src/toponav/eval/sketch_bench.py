@@ -208,7 +208,7 @@ def _heading(path: np.ndarray, ahead: float = 1.0) -> float:
     return float(math.atan2(p[1] - path[0, 1], p[0] - path[0, 0]))
 
 
-def _true_scales(sketch: Sketch, xy: np.ndarray, phi: float) -> np.ndarray:
+def true_scales(sketch: Sketch, xy: np.ndarray, phi: float) -> np.ndarray:
     """True local scales ``(N, 2)`` at world points ``xy`` along the axes a navigator with direction ``phi`` uses.
 
     The navigator's scale axes follow the sketch's detected dominant direction; when that is a quarter turn
@@ -229,7 +229,7 @@ def _scale_errors(
     if not keep.any():
         return []
     est = np.stack([traces["scale_a"], traces["scale_b"]], axis=-1)[keep]
-    true = _true_scales(sketch, truth[keep, :2], phi)
+    true = true_scales(sketch, truth[keep, :2], phi)
     ok = np.all(np.isfinite(est), axis=1)
     return (np.abs(est[ok] / true[ok] - 1.0)).ravel().tolist()
 
@@ -390,7 +390,7 @@ def _figures(
             n, dt = len(tr.truth), r.result.scenario.dt
             seg_t.append(t0 + dt * np.arange(n))
             seg_est.append(np.stack([tr.traces["scale_a"], tr.traces["scale_b"]], axis=-1))
-            seg_true.append(_true_scales(sk, tr.truth[:, :2], phi))
+            seg_true.append(true_scales(sk, tr.truth[:, :2], phi))
             t0 += dt * n
         if seg_t:
             true = np.vstack(seg_true)
