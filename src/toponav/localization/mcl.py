@@ -47,6 +47,7 @@ from toponav.core.config import nested_config
 from toponav.core.errors import ConfigError, UnknownName
 from toponav.core.se2 import compose, relative, wrap_angle
 from toponav.core.types import LaserScan
+from toponav.localization import beam_model as _beam_model  # noqa: F401  (registers "beam")
 from toponav.localization._mcl_kernels import cluster_stats, on_cells
 from toponav.localization.confidence import ConfidenceConfig, ConfidenceMonitor, LocalizerState, scan_fit
 from toponav.localization.motion import gaussian_poses, sample_motion_model_odometry
@@ -85,9 +86,11 @@ class MCLConfig:
     sensor_model
         Name of the laser model in
         :data:`~toponav.localization.sensor_models.SENSOR_MODELS`:
-        ``"likelihood_field"`` (AMCL's, the default) or
+        ``"likelihood_field"`` (AMCL's, the default),
         ``"likelihood_field_product"`` (the tempered product of
-        :class:`~toponav.localization.sensor_models.ProductFieldModel`).
+        :class:`~toponav.localization.sensor_models.ProductFieldModel`) or
+        ``"beam"`` (AMCL's beam model, a raycast per beam:
+        :class:`~toponav.localization.beam_model.BeamModel`).
     confidence
         Thresholds of the filter's own verdict, :attr:`MonteCarloLocalizer.state`
         (see :class:`~toponav.localization.confidence.ConfidenceConfig`).
@@ -233,11 +236,12 @@ class MonteCarloLocalizer:
         self.field = LikelihoodField(grid, config.max_dist)
         # A sensor model offers endpoints(scan) and score(particles, scan, endpoints); the one the
         # configuration names unless ``sensor_model`` builds another one on this map's field.
-        self.sensor_model = (
-            SENSOR_MODELS.get(config.sensor_model).from_mcl(self.field, config)
-            if sensor_model is None
-            else sensor_model(self.field)
-        )
+        if sensor_model is not None:
+            self.sensor_model = sensor_model(self.field)
+        else:
+            model = SENSOR_MODELS.get(config.sensor_model)
+            extra = {"grid": grid} if getattr(model, "needs_grid", False) else {}
+            self.sensor_model = model.from_mcl(self.field, config, **extra)
         self._free_idx = np.flatnonzero(grid.free.ravel())
         n = config.particles
         self._particles = np.zeros((n, 3), dtype=np.float64)

@@ -1,10 +1,19 @@
-"""Likelihood-field build against ``scipy.ndimage.distance_transform_edt``.
+"""Likelihood-field build against OpenCV's and SciPy's distance transforms.
 
 toponav's figure is the whole :class:`~toponav.maps.distance.LikelihoodField`
-construction (obstacle mask, distance transform, scaling and clipping at
-``max_dist``, float32 storage); the peer's is the bare SciPy transform of
-the same mask, without scaling or clipping. Distances are compared to the
-SciPy ones scaled and clipped the same way.
+construction: obstacle mask, an exact squared-distance transform clipped at
+``max_dist`` (distances beyond it are never computed), scaling to metres,
+clipping, float32 storage.
+
+The like-for-like peer is OpenCV: ``cv2.distanceTransform(DIST_L2,
+DIST_MASK_PRECISE)`` (exact, Felzenszwalb and Huttenlocher), with the same
+scaling, clipping and float32 result, all timed; its row carries the goal.
+SciPy's ``distance_transform_edt`` computes the exact *unclipped* transform
+(more work: every distance, however far) and returns float64; its row has no
+goal and answers "how much faster than the function a user would call from
+SciPy". Every row's note gives the largest difference from SciPy's distances
+scaled and clipped the same way, and the goal asks for both toponav's and
+OpenCV's to be within :data:`TOLERANCE`.
 """
 
 from __future__ import annotations
@@ -22,13 +31,28 @@ MAX_DIST = 2.0
 TOLERANCE = 1e-6
 
 
+def _opencv_field(free: np.ndarray, resolution: float) -> np.ndarray:
+    """OpenCV's exact transform of ``free`` (uint8, 1 = free), scaled to metres, clipped, float32."""
+    import cv2
+
+    d = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    d *= np.float32(resolution)
+    np.minimum(d, np.float32(MAX_DIST), out=d)
+    return d
+
+
 def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> list[Result]:
     grid = office_grid(profile.field_size, seed=1)
     label = f"likelihood-field build {grid.shape[0]}x{grid.shape[1]}, max_dist {MAX_DIST:g} m"
-    progress("field: scipy distance_transform_edt")
     free = ~grid.occupied
-    t_peer = median_time(lambda: ndimage.distance_transform_edt(free), profile.repeats)
+    free_u8 = np.ascontiguousarray(free, dtype=np.uint8)
     ref = np.minimum(ndimage.distance_transform_edt(free) * grid.resolution, MAX_DIST)
+    progress("field: scipy distance_transform_edt")
+    t_scipy = median_time(lambda: ndimage.distance_transform_edt(free), profile.repeats)
+    progress("field: opencv distanceTransform")
+    with threads(1):
+        t_cv = median_time(lambda: _opencv_field(free_u8, grid.resolution), profile.repeats)
+    err_cv = float(np.max(np.abs(_opencv_field(free_u8, grid.resolution).astype(np.float64) - ref)))
     out: list[Result] = []
     n_all = all_threads()
     progress("field: toponav LikelihoodField")
@@ -37,19 +61,33 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
             t = median_time(lambda: LikelihoodField(grid, MAX_DIST), profile.repeats)
             lf = LikelihoodField(grid, MAX_DIST)
         err = float(np.max(np.abs(lf.dist.astype(np.float64) - ref)))
-        goal = f"<= 0.3x its time, error <= {TOLERANCE:g} m" if n == 1 else None
+        ok = err <= TOLERANCE and err_cv <= TOLERANCE
+        threads_label = f"{n} thread{'s' if n > 1 else ''}"
+        note = f"max |toponav - scipy| = {err:.1e} m, |opencv - scipy| = {err_cv:.1e} m"
         out.append(
             compare(
-                f"{label}, {n} thread{'s' if n > 1 else ''}",
+                f"{label}, {threads_label}",
                 "ms",
                 t * 1e3,
-                "scipy distance_transform_edt (1 thread)",
-                t_peer * 1e3,
+                "opencv distanceTransform precise, clipped (1 thread)",
+                t_cv * 1e3,
                 higher_is_better=False,
-                min_speedup=1.0 / 0.3 if n == 1 else None,
-                goal=goal,
-                note=f"max |toponav - scipy| = {err:.1e} m",
-                also=err <= TOLERANCE,
+                min_speedup=1.5 if n == 1 else None,
+                goal=f">= 1.5x opencv, both within {TOLERANCE:g} m" if n == 1 else None,
+                note=note,
+                also=ok,
             )
         )
+        if n == 1:
+            out.append(
+                compare(
+                    f"{label}, {threads_label}",
+                    "ms",
+                    t * 1e3,
+                    "scipy distance_transform_edt (unclipped, 1 thread)",
+                    t_scipy * 1e3,
+                    higher_is_better=False,
+                    note="different work: SciPy computes every distance, unclipped, in float64; " + note,
+                )
+            )
     return out

@@ -1,4 +1,4 @@
-"""MCL update time against the PyPI ``amcl`` package (a port of Nav2's AMCL).
+"""MCL update + estimate against the PyPI ``amcl`` package (a port of Nav2's AMCL), model for model.
 
 Both filters run on the same office map, on the same sequence of odometry
 poses and scans: the robot rocks back and forth around one pose (+-10 cm along its
@@ -10,9 +10,19 @@ pose: ``amcl`` draws its own particles, it has no way to set them), with the
 same particle and beam counts, and both move, weigh and resample on every
 update (toponav with ``update_min_d = update_min_a = 0`` and
 ``resample_ess_ratio = 1``; ``amcl`` resamples every update, with
-``min_particles = max_particles``). Note that ``amcl`` offers only Nav2's
-beam model (a raycast per beam), where toponav uses the likelihood field,
-which is what Nav2 configures by default.
+``min_particles = max_particles``).
+
+The ``amcl`` package offers only Nav2's *beam* model (a raycast per beam), so
+the rows with a goal run toponav's beam model too
+(:class:`~toponav.localization.beam_model.BeamModel`, Nav2's parameters, its
+rays cast by :meth:`~toponav.maps.raycast.Raycaster.cast_poses`). A timed step
+is what a navigator's step costs on each side: the update followed by the
+estimate (toponav ``update()`` + ``estimate()``; ``amcl`` ``update()``, which
+recomputes its cluster statistics, + ``get_pose_mean()``). The goal includes
+both estimates staying within :data:`ERROR_BOUND_M` of the truth. toponav's
+own default, the likelihood field (a table load per beam), is reported beside
+the same ``amcl`` figure without a goal: different models, the cost a user of
+that package pays against toponav's default.
 
 The weighting figure is the likelihood-field kernel alone: particles x beams
 evaluations per second.
@@ -46,6 +56,8 @@ INIT_STD = (0.3, 0.3, 0.1)
 SCAN_BEAMS = 360
 SCAN_RANGE = 10.0
 CYCLE = 20
+ERROR_BOUND_M = 0.2
+"""Both filters' estimates must end within this [m] of the truth for a goal to count."""
 
 
 def _true_pose(grid: OccupancyGrid) -> np.ndarray:
@@ -140,10 +152,10 @@ def _mean_time(fn, n: int) -> float:
     return (time.perf_counter() - t0) / n
 
 
-def _toponav_filter(grid, particles, beams, pose, self_check: bool = True):
+def _toponav_filter(grid, particles, beams, pose, self_check: bool = True, model: str = "likelihood_field"):
     cfg = MCLConfig(
         particles=particles, max_beams=beams, update_min_d=0.0, update_min_a=0.0, resample_ess_ratio=1.0,
-        self_check=self_check,
+        self_check=self_check, sensor_model=model,
     )  # fmt: skip
     mcl = MonteCarloLocalizer(grid, cfg, np.random.default_rng(2))
     mcl.init_pose(pose, np.array(INIT_STD))
@@ -167,13 +179,34 @@ def _amcl_update_time(amcl, grid: OccupancyGrid, poses, scans, particles: int, b
     ]
     odom = [amcl.Vector3D(*p) for p in poses]
     k = [0]
+    est = [None]
 
     def step():
         k[0] += 1
         i = k[0] % CYCLE
         f.update(msgs[i], odom[i])
+        est[0] = f.get_pose_mean()
 
-    return median_time(step, repeats)
+    t = median_time(step, repeats)
+    e = est[0]
+    return t, float(np.hypot(e.x - poses[k[0] % CYCLE][0], e.y - poses[k[0] % CYCLE][1]))
+
+
+def _stepper(f, poses, scans, with_estimate: bool = True):
+    """A navigator's step on filter ``f``: the next update of the cycle, then the estimate."""
+    k = [0]
+
+    def step():
+        k[0] += 1
+        i = k[0] % CYCLE
+        f.update(poses[i], scans[i])
+        if with_estimate:
+            f.estimate()
+
+    def error() -> float:
+        return float(np.hypot(*(f.estimate()[:2] - poses[k[0] % CYCLE][:2])))
+
+    return step, error
 
 
 def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> list[Result]:
@@ -189,24 +222,27 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
         size = f"{particles} particles x {beams} beams"
         big = particles * beams > 1_000_000
         repeats = max(3, profile.mcl_repeats // 20) if big else profile.mcl_repeats
-        progress(f"mcl: toponav {size}")
-        mcl = _toponav_filter(grid, particles, beams, poses[0])
-        mcl.update(poses[0], scans[0])
-        k = [0]
-
-        def step(mcl=mcl, k=k):
-            k[0] += 1
-            i = k[0] % CYCLE
-            mcl.update(poses[i], scans[i])
-
-        with threads(1):
-            t_one = median_time(step, repeats, warmup=2)
-        with threads(n_all):
-            t_all = median_time(step, repeats, warmup=2)
-        # Weighting alone, on the cloud the updates left.
-        model = mcl.sensor_model
+        t = {}
+        err = {}
+        for model in ("beam", "likelihood_field"):
+            progress(f"mcl: toponav {model.replace('_', ' ')} {size}")
+            f = _toponav_filter(grid, particles, beams, poses[0], model=model)
+            f.update(poses[0], scans[0])
+            step, error = _stepper(f, poses, scans)
+            with threads(1):
+                t[model, 1] = median_time(step, repeats, warmup=2)
+            with threads(n_all):
+                t[model, n_all] = median_time(step, repeats, warmup=2)
+            err[model] = error()
+            if model == "likelihood_field":
+                lf = f
+                bare, _ = _stepper(f, poses, scans, with_estimate=False)
+                with threads(1):
+                    t_update_only = median_time(bare, repeats, warmup=2)
+        # Weighting alone, on the cloud the likelihood-field updates left.
+        model = lf.sensor_model
         ends = model.endpoints(scan)
-        parts = np.array(mcl.particles)
+        parts = np.array(lf.particles)
         buf = np.empty(parts.shape[0])
         evals = parts.shape[0] * ends.shape[0]
         with threads(1):
@@ -214,65 +250,81 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
         with threads(n_all):
             t_wn = median_time(lambda: model.score(parts, scan, ends, out=buf, parallel=n_all > 1), repeats)
         t_peer = None
+        peer_err = None
         note = ""
         if peer is not None and particles <= profile.amcl_max_particles:
             progress(f"mcl: amcl {size}")
             try:
-                t_peer = _amcl_update_time(peer, grid, poses, scans, particles, beams, 3 if big else repeats)
-                note = "amcl: Nav2 beam model, resampling every update"
+                t_peer, peer_err = _amcl_update_time(peer, grid, poses, scans, particles, beams, 3 if big else repeats)
+                note = f"amcl: Nav2 beam model, resampling every update; amcl estimate {peer_err * 100:.0f} cm off"
             except Exception as exc:
                 note = peer_failed(exc)
         elif peer is not None:
             note = f"amcl not run at this size in the {profile.name} profile"
-        err = float(np.hypot(*(mcl.estimate()[:2] - poses[k[0] % CYCLE][:2])))
-        track = f"toponav estimate {err * 100:.0f} cm from the truth"
-        note = f"{note}; {track}" if note else track
-        ms1 = t_one * 1e3
+        ok = err["beam"] <= ERROR_BOUND_M and (peer_err is None or peer_err <= ERROR_BOUND_M)
+        track = f"toponav estimate {err['beam'] * 100:.0f} cm off"
+        note_beam = f"{note}; {track}" if note else track
+        peer_ms = None if t_peer is None else t_peer * 1e3
         out.append(
             compare(
-                f"MCL update {size}, {map_name}, 1 thread",
+                f"MCL beam model, update + estimate {size}, {map_name}, 1 thread",
                 "ms",
-                ms1,
+                t["beam", 1] * 1e3,
                 "amcl",
-                None if t_peer is None else t_peer * 1e3,
+                peer_ms,
                 higher_is_better=False,
-                min_speedup=20.0,
-                note=note,
+                min_speedup=5.0,
+                goal=f">= 5x amcl, both estimates within {ERROR_BOUND_M * 100:.0f} cm",
+                note=note_beam,
+                also=ok,
             )
         )
         out.append(
             compare(
-                f"MCL update {size}, {map_name}, {n_all} threads",
+                f"MCL beam model, update + estimate {size}, {map_name}, {n_all} threads",
                 "ms",
-                t_all * 1e3,
+                t["beam", n_all] * 1e3,
                 "amcl (1 thread)",
-                None if t_peer is None else t_peer * 1e3,
+                peer_ms,
                 higher_is_better=False,
-                note=note,
+                note=note_beam,
+            )
+        )
+        lf_note = (
+            "different models (toponav's likelihood field, amcl's beam model): toponav's default against the only "
+            f"model the amcl package has; toponav estimate {err['likelihood_field'] * 100:.0f} cm off"
+        )
+        out.append(
+            compare(
+                f"MCL likelihood field, update + estimate {size}, {map_name}, 1 thread",
+                "ms",
+                t["likelihood_field", 1] * 1e3,
+                "amcl (beam model)",
+                peer_ms,
+                higher_is_better=False,
+                note=lf_note if t_peer is not None else note,
             )
         )
         if (particles, beams) == (2000, 60):
-            out.append(absolute(f"MCL update {size}, 1 thread", "ms", ms1, "<= 1 ms", ms1 <= 1.0))
+            ms1 = t_update_only * 1e3
+            out.append(
+                absolute(
+                    f"MCL likelihood-field update alone (no estimate) {size}, 1 thread",
+                    "ms",
+                    ms1,
+                    "<= 1 ms",
+                    ms1 <= 1.0,
+                    note=f"with estimate(): {t['likelihood_field', 1] * 1e3:.2f} ms",
+                )
+            )
             # What the filter's self-check (its confidence state and the wall test) costs while tracking:
             # the same updates with it on and off, in the same run, each followed by estimate() as a
             # navigator's step does (the self-check reuses the cluster that estimate() computes).
-            def tracked(check: bool):
-                f = _toponav_filter(grid, particles, beams, poses[0], self_check=check)
+            f_off = _toponav_filter(grid, particles, beams, poses[0], self_check=False)
+            f_on = _toponav_filter(grid, particles, beams, poses[0], self_check=True)
+            for f in (f_off, f_on):
                 f.update(poses[0], scans[0])
-                kk = [0]
-
-                def go():
-                    kk[0] += 1
-                    i = kk[0] % CYCLE
-                    f.update(poses[i], scans[i])
-                    f.estimate()
-
-                def error() -> float:
-                    return float(np.hypot(*(f.estimate()[:2] - poses[kk[0] % CYCLE][:2])))
-
-                return go, error
-
-            (off, off_error), (on, on_error) = tracked(False), tracked(True)
+            (off, off_error), (on, on_error) = _stepper(f_off, poses, scans), _stepper(f_on, poses, scans)
             t_bare = t_again = np.inf
             with threads(1):
                 for _ in range(3):  # alternated, the best of each: a loaded machine drifts between runs
