@@ -1,15 +1,28 @@
-"""Route queries on grid-like road graphs against networkx, igraph and rustworkx.
+"""Route queries on grid-like road graphs against networkx, igraph and rustworkx, algorithm for algorithm.
 
 Each graph (:func:`~toponav.eval.perf.maps.road_graph`) is built once per
 library, outside the timing; a query is one point-to-point shortest path
-between two random nodes of the largest component, path included. Each
-library runs its fastest point-to-point search: toponav A* on its CSR graph
-(:class:`~toponav.planning.route.CSRGraph`), networkx bidirectional
-Dijkstra, igraph ``get_shortest_path`` (Dijkstra) and rustworkx
-``dijkstra_shortest_paths`` with a target (both stop at the target). The
-figure is the median over the pairs; every peer's path cost is checked
-against toponav's. Building toponav's CSR graph from the edge arrays is
-reported beside rustworkx's graph construction from the same edge list.
+between two random nodes of the largest component, path included. Two sets
+of rows, each search against the same search:
+
+- **A***, with the same admissible heuristic on every side (the euclidean
+  distance between the nodes' positions times the smallest weight per metre
+  of the graph, the one toponav derives): toponav's
+  :class:`~toponav.planning.route.CSRGraph` ``shortest_path``, networkx
+  ``astar_path``, igraph ``get_shortest_path_astar`` and rustworkx
+  ``astar_shortest_path`` (the peers' heuristics are Python callables: that is
+  their API).
+- **Dijkstra** (``shortest_path(heuristic=False)``), against networkx
+  ``bidirectional_dijkstra`` (its fastest point-to-point Dijkstra), igraph
+  ``get_shortest_path`` and rustworkx ``dijkstra_shortest_paths`` with a
+  target (both stop there).
+
+The timed query returns the path; summing a peer's path cost is done after
+the timing. Every path cost, toponav's A* and Dijkstra included, is checked
+against toponav's Dijkstra. The slow peers run on the first
+``networkx_max_pairs_large`` pairs only at 10^6 nodes (the note says so).
+Building toponav's CSR graph from the edge arrays is reported beside
+rustworkx's graph construction from the same edge list.
 """
 
 from __future__ import annotations
@@ -33,74 +46,76 @@ from toponav.eval.perf.maps import largest_component, road_graph
 from toponav.planning.route import CSRGraph
 
 GOAL_1M_MS = 50.0
+PEERS = ("networkx", "igraph", "rustworkx")
 
 
-def _median_query(fn, pairs) -> tuple[float, list[float]]:
+def _median_query(fn, pairs) -> tuple[float, list]:
+    """Median wall time [s] of ``fn(a, b)`` over ``pairs`` and what each call returned."""
     times = []
-    costs = []
+    outs = []
     for a, b in pairs:
         t0 = time.perf_counter()
-        c = fn(int(a), int(b))
+        r = fn(int(a), int(b))
         times.append(time.perf_counter() - t0)
-        costs.append(c)
-    return float(np.median(times)), costs
+        outs.append(r)
+    return float(np.median(times)), outs
 
 
-def _path_cost(w: dict, nodes) -> float:
+def _node_path_cost(w: dict, nodes) -> float:
     return float(sum(w[(min(u, v), max(u, v))] for u, v in zip(nodes[:-1], nodes[1:])))
 
 
-def _peers(n, s, t, w):
-    """``name -> (build, query)``: ``query(a, b) -> cost`` on the built graph."""
-    out = {}
-    nx = optional_import("networkx")
-    if nx is not None:
+def _peer_queries(name: str, n, s, t, w, xy, hscale):
+    """``{"astar": (query, cost_of), "dijkstra": (query, cost_of)}`` on the peer's graph (built here):
+    ``query(a, b)`` returns the peer's path, ``cost_of(path)`` its cost (not timed)."""
+    lookup = {(min(u, v), max(u, v)): c for u, v, c in zip(s.tolist(), t.tolist(), w.tolist())}
+    xs, ys = xy[:, 0].tolist(), xy[:, 1].tolist()
 
-        def build_nx():
-            g = nx.Graph()
-            g.add_nodes_from(range(n))
-            g.add_weighted_edges_from(zip(s.tolist(), t.tolist(), w.tolist()))
-            return lambda a, b: nx.bidirectional_dijkstra(g, a, b)[0]
+    def h(u: int, v: int) -> float:
+        return hscale * ((xs[u] - xs[v]) ** 2 + (ys[u] - ys[v]) ** 2) ** 0.5
 
-        out["networkx"] = build_nx
-    else:
-        out["networkx"] = None
-    ig = optional_import("igraph")
-    if ig is not None:
+    def by_nodes(path) -> float:
+        return _node_path_cost(lookup, list(path))
 
-        def build_ig():
-            g = ig.Graph(n=n, edges=np.column_stack([s, t]).tolist())
-            g.es["weight"] = w.tolist()
-            wl = np.asarray(w)
+    if name == "networkx":
+        nx = optional_import("networkx")
+        g = nx.Graph()
+        g.add_nodes_from(range(n))
+        g.add_weighted_edges_from(zip(s.tolist(), t.tolist(), w.tolist()))
+        return {
+            "astar": (lambda a, b: nx.astar_path(g, a, b, heuristic=h, weight="weight"), by_nodes),
+            "dijkstra": (lambda a, b: nx.bidirectional_dijkstra(g, a, b)[1], by_nodes),
+        }
+    if name == "igraph":
+        ig = optional_import("igraph")
+        g = ig.Graph(n=n, edges=np.column_stack([s, t]).tolist())
+        g.es["weight"] = w.tolist()
+        wl = np.asarray(w)
 
-            def q(a, b):
-                e = g.get_shortest_path(a, b, weights="weight", output="epath")
-                return float(wl[e].sum())
+        def by_edges(epath) -> float:
+            return float(wl[epath].sum())
 
-            return q
-
-        out["igraph"] = build_ig
-    else:
-        out["igraph"] = None
+        return {
+            "astar": (
+                lambda a, b: g.get_shortest_path_astar(
+                    a, b, lambda _g, u, v: h(u, v), weights="weight", output="epath"
+                ),
+                by_edges,
+            ),
+            "dijkstra": (lambda a, b: g.get_shortest_path(a, b, weights="weight", output="epath"), by_edges),
+        }
     rx = optional_import("rustworkx")
-    if rx is not None:
+    g = rx.PyGraph(multigraph=False)
+    g.add_nodes_from(range(n))
+    g.add_edges_from(list(zip(s.tolist(), t.tolist(), w.tolist())))
 
-        def build_rx():
-            g = rx.PyGraph(multigraph=False)
-            g.add_nodes_from(range(n))
-            g.add_edges_from(list(zip(s.tolist(), t.tolist(), w.tolist())))
-            lookup = {(min(u, v), max(u, v)): c for u, v, c in zip(s.tolist(), t.tolist(), w.tolist())}
+    def rx_astar(a, b):
+        return list(rx.astar_shortest_path(g, a, lambda d: d == b, float, lambda d: h(d, b)))
 
-            def q(a, b):
-                p = rx.dijkstra_shortest_paths(g, a, target=b, weight_fn=float)
-                return _path_cost(lookup, list(p[b])) if a != b else 0.0
+    def rx_dijkstra(a, b):
+        return list(rx.dijkstra_shortest_paths(g, a, target=b, weight_fn=float)[b]) if a != b else [a]
 
-            return q
-
-        out["rustworkx"] = build_rx
-    else:
-        out["rustworkx"] = None
-    return out
+    return {"astar": (rx_astar, by_nodes), "dijkstra": (rx_dijkstra, by_nodes)}
 
 
 def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> list[Result]:
@@ -117,60 +132,67 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
             rng = np.random.default_rng(11)
             pairs = comp[rng.integers(0, comp.size, (profile.route_pairs, 2))]
             g.shortest_path(int(pairs[0, 0]), int(pairs[0, 1]))  # compile / warm up
-            t_ours, c_ours = _median_query(lambda a, b: g.shortest_path(a, b)[0], pairs)
-        ms = t_ours * 1e3
-        peers = _peers(n, s, t, w)
-        for name in ("networkx", "igraph", "rustworkx"):
-            build = peers[name]
-            bench = f"route query, road grid {n} nodes ({label}), median of {len(pairs)} pairs"
-            if build is None:
-                out.append(compare(bench, "ms", ms, name, None, higher_is_better=False, min_speedup=1.0, goal="faster"))
+            ours = {
+                "astar": _median_query(lambda a, b: g.shortest_path(a, b)[0], pairs),
+                "dijkstra": _median_query(lambda a, b: g.shortest_path(a, b, heuristic=False)[0], pairs),
+            }
+        ref = ours["dijkstra"][1]
+        same_ours = all(abs(a - b) <= 1e-9 * max(1.0, b) for a, b in zip(ours["astar"][1], ref))
+        hscale = g.hscale
+        queries: dict[str, dict | None] = {}
+        notes: dict[str, str] = {}
+        for name in PEERS:
+            if optional_import({"networkx": "networkx", "igraph": "igraph", "rustworkx": "rustworkx"}[name]) is None:
+                queries[name] = None
                 continue
-            k = len(pairs)
-            if name == "networkx" and n >= 1_000_000:
-                k = min(k, profile.networkx_max_pairs_large)
-            progress(f"route: {name}, {n} nodes, {k} pairs")
             try:
-                q = build()
-                q(int(pairs[0, 0]), int(pairs[0, 1]))
-                t_p, c_p = _median_query(q, pairs[:k])
+                queries[name] = _peer_queries(name, n, s, t, w, xy, hscale)
             except Exception as exc:
+                queries[name] = None
+                notes[name] = peer_failed(exc)
+        for algo, words in (("astar", "A*"), ("dijkstra", "Dijkstra")):
+            t_ours, c_ours = ours[algo]
+            ms = t_ours * 1e3
+            bench = f"route query {words}, road grid {n} nodes ({label}), median of {len(pairs)} pairs"
+            for name in PEERS:
+                peer_name = f"{name} {words}" + (" (bidirectional)" if name == "networkx" and algo == "dijkstra" else "")
+                goal = f"faster than {name}'s {words}, same path costs"
+                q = queries[name]
+                if q is None:
+                    out.append(
+                        compare(bench, "ms", ms, peer_name, None, higher_is_better=False, min_speedup=1.0, goal=goal,
+                                note=notes.get(name, ""))
+                    )  # fmt: skip
+                    continue
+                k = len(pairs)
+                slow = (algo == "astar" or name == "networkx") and n >= 1_000_000
+                if slow:
+                    k = min(k, profile.networkx_max_pairs_large)
+                progress(f"route: {name} {words}, {n} nodes, {k} pairs")
+                query, cost_of = q[algo]
+                try:
+                    query(int(pairs[0, 0]), int(pairs[0, 1]))
+                    t_p, paths = _median_query(query, pairs[:k])
+                    c_p = [cost_of(p) for p in paths]
+                except Exception as exc:
+                    out.append(
+                        compare(bench, "ms", ms, peer_name, None, higher_is_better=False, min_speedup=1.0, goal=goal,
+                                note=peer_failed(exc))
+                    )  # fmt: skip
+                    continue
+                same = same_ours and all(abs(a - b) <= 1e-9 * max(1.0, b) for a, b in zip(c_p, ref[:k]))
+                note = "same path costs (toponav A*, Dijkstra and the peer)" if same else "PATH COSTS DIFFER"
+                if k < len(pairs):
+                    note += f"; {name} timed on the first {k} pairs only (toponav's median over all {len(pairs)})"
                 out.append(
-                    compare(
-                        bench,
-                        "ms",
-                        ms,
-                        name,
-                        None,
-                        higher_is_better=False,
-                        min_speedup=1.0,
-                        goal="faster",
-                        note=peer_failed(exc),
-                    )
-                )
-                continue
-            same = all(abs(a - b) <= 1e-9 * max(1.0, a) for a, b in zip(c_ours[:k], c_p))
-            note = "same path costs" if same else "PATH COSTS DIFFER"
-            if k < len(pairs):
-                note += f"; {name} timed on the first {k} pairs only"
-            out.append(
-                compare(
-                    bench,
-                    "ms",
-                    ms,
-                    name,
-                    t_p * 1e3,
-                    higher_is_better=False,
-                    min_speedup=1.0,
-                    goal="faster",
-                    note=note,
-                    also=same,
-                )
-            )
+                    compare(bench, "ms", ms, peer_name, t_p * 1e3, higher_is_better=False, min_speedup=1.0, goal=goal,
+                            note=note, also=same)
+                )  # fmt: skip
         if n >= 1_000_000:
+            ms = ours["astar"][0] * 1e3
             out.append(
                 absolute(
-                    f"route query, road grid {n} nodes ({label}), median of {len(pairs)} pairs",
+                    f"route query A*, road grid {n} nodes ({label}), median of {len(pairs)} pairs",
                     "ms",
                     ms,
                     f"<= {GOAL_1M_MS:g} ms",
