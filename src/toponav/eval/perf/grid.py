@@ -1,11 +1,14 @@
 """Grid A* against pyastar2d on a 1000 x 1000 grid with 10 % random obstacles, 8-connected.
 
-Both search the same grid (free cells cost 1, obstacles are impassable)
-between opposite corners, both diagonals. pyastar2d charges a cell's weight
-for every move into it (diagonal moves included); toponav charges the move's
-length, so its paths are the euclidean-shortest 8-connected ones. The goal
-asks for an equally short path: toponav's length [cells] must not exceed
-pyastar2d's.
+Both search the same grid (free cells cost 1, obstacles are impassable,
+diagonal moves past an obstacle's corner allowed) between opposite corners,
+both diagonals. The move costs differ, as each library defines them:
+toponav charges a move its length (1 or sqrt(2) cells), pyastar2d charges
+the weight of the cell entered (1 for a diagonal too), so each finds the
+optimum of its own cost model on the same graph of 10^6 nodes and about
+7 x 10^6 edges. Correctness is part of the goal: each side's path cost must
+equal a Dijkstra reference under its own cost model
+(``scipy.sparse.csgraph.dijkstra`` on that graph, not timed).
 """
 
 from __future__ import annotations
@@ -13,14 +16,38 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from toponav.eval.perf._harness import Profile, Result, compare, median_time, optional_import, peer_failed, threads
 from toponav.eval.perf.maps import random_obstacle_grid
-from toponav.planning.grid_search import astar_grid
+from toponav.planning.grid_search import astar_grid, path_cost
+
+MOVES = ((0, 1), (1, 0), (1, 1), (1, -1))
 
 
-def _length(cells: np.ndarray) -> float:
-    return float(np.sum(np.hypot(*np.diff(np.asarray(cells, dtype=np.float64), axis=0).T)))
+def reference_costs(blocked: np.ndarray, queries, diagonal: float) -> list[float]:
+    """Dijkstra's cheapest cost between each query's cells on the 8-connected free cells.
+
+    A straight move costs 1, a diagonal ``diagonal`` (corner cutting allowed).
+    """
+    rows, cols = blocked.shape
+    idx = np.arange(rows * cols).reshape(rows, cols)
+    src, dst, wts = [], [], []
+    for dr, dc in MOVES:
+        r0, r1 = max(0, -dr), rows - max(0, dr)
+        c0, c1 = max(0, -dc), cols - max(0, dc)
+        a = idx[r0:r1, c0:c1]
+        b = idx[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
+        ok = ~blocked[r0:r1, c0:c1] & ~blocked[r0 + dr : r1 + dr, c0 + dc : c1 + dc]
+        src.append(a[ok])
+        dst.append(b[ok])
+        wts.append(np.full(int(ok.sum()), 1.0 if dr == 0 or dc == 0 else diagonal))
+    s, d, w = np.concatenate(src), np.concatenate(dst), np.concatenate(wts)
+    g = coo_matrix((w, (s, d)), shape=(rows * cols, rows * cols)).tocsr()
+    starts = [int(idx[q[0]]) for q in queries]
+    dist = dijkstra(g, directed=False, indices=starts)
+    return [float(dist[i, int(idx[q[1]])]) for i, q in enumerate(queries)]
 
 
 def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> list[Result]:
@@ -33,34 +60,35 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
     progress("grid: toponav astar_grid")
     with threads(1):
         t_ours = []
-        l_ours = []
+        c_ours = []
         for s, g in queries:
             t_ours.append(median_time(lambda s=s, g=g: astar_grid(cost, s, g), profile.repeats))
-            l_ours.append(_length(astar_grid(cost, s, g)))
+            c_ours.append(path_cost(cost, astar_grid(cost, s, g)))
+    progress("grid: Dijkstra references")
+    ref_ours = reference_costs(blocked, queries, float(np.sqrt(2.0)))
+    ok_ours = all(abs(a - b) <= 1e-9 * b for a, b in zip(c_ours, ref_ours))
     t_peer = None
-    note = ""
-    l_peer: list[float] = []
+    note = f"toponav cost (length) {' / '.join(f'{v:.2f}' for v in c_ours)}, Dijkstra {' / '.join(f'{v:.2f}' for v in ref_ours)}"
+    ok_peer = False
     if peer is not None:
         progress("grid: pyastar2d")
         w = np.where(blocked, np.inf, 1.0).astype(np.float32)
         try:
             t_p = []
+            c_peer = []
             for s, g in queries:
                 t_p.append(median_time(lambda s=s, g=g: peer.astar_path(w, s, g, allow_diagonal=True), profile.repeats))
-                l_peer.append(_length(peer.astar_path(w, s, g, allow_diagonal=True)))
+                c_peer.append(float(len(peer.astar_path(w, s, g, allow_diagonal=True)) - 1))
             t_peer = float(np.median(t_p))
+            ref_peer = reference_costs(blocked, queries, 1.0)
+            ok_peer = all(abs(a - b) <= 1e-9 * b for a, b in zip(c_peer, ref_peer))
+            note += (
+                f"; pyastar2d cost (moves) {' / '.join(f'{v:.0f}' for v in c_peer)},"
+                f" Dijkstra {' / '.join(f'{v:.0f}' for v in ref_peer)}"
+            )
         except Exception as exc:
             note = peer_failed(exc)
     ours = float(np.median(t_ours))
-    shorter = True
-    if l_peer:
-        shorter = all(a <= b * (1.0 + 1e-9) for a, b in zip(l_ours, l_peer))
-        note = (
-            "path length [cells] toponav "
-            + " / ".join(f"{v:.1f}" for v in l_ours)
-            + ", pyastar2d "
-            + " / ".join(f"{v:.1f}" for v in l_peer)
-        )
     return [
         compare(
             f"grid A* {n}x{n}, 10 % obstacles, 8-connected, corner to corner",
@@ -70,8 +98,8 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
             None if t_peer is None else t_peer * 1e3,
             higher_is_better=False,
             min_speedup=1.0,
-            goal="<= 1x its time, path no longer",
+            goal="<= 1x its time, both costs = Dijkstra's",
             note=note,
-            also=shorter,
+            also=ok_ours and ok_peer,
         )
     ]
