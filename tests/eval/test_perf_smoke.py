@@ -55,7 +55,8 @@ def test_tiny_suite_json_shape(tiny_doc):
     names = " ".join(r["benchmark"] for r in rows)
     for word in (
         "raycast",
-        "MCL update",
+        "MCL beam model, update + estimate",
+        "MCL likelihood field, update + estimate",
         "weighting",
         "likelihood-field build",
         "route query",
@@ -80,7 +81,7 @@ def test_missing_peers_are_rows_not_crashes(monkeypatch):
     for r in peer_rows:
         _check_row(r)
         assert r["peer_value"] is None and r["speedup"] is None and r["meets_goal"] is None
-        assert r["note"] == perf.PEER_MISSING
+        assert r["note"].startswith(perf.PEER_MISSING)
     assert real("no_such_module_for_toponav") is None
 
 

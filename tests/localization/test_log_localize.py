@@ -15,14 +15,16 @@ from toponav.core.types import LaserScan
 from toponav.io.logs import ParseReport, RobotLog
 from toponav.localization.log_localize import (
     LogLocalizeConfig,
+    OdometryDrift,
     ScanFit,
     converged_from,
     convergence_index,
     default_mcl_config,
+    drift_odometry,
     error_convergence_index,
     estimate_jumps,
+    increment_noise_odometry,
     localize_log,
-    noisy_odometry,
     running_median,
 )
 from toponav.localization.sensor_models import ProductFieldConfig, ProductFieldModel
@@ -105,13 +107,13 @@ def log_map(corrected_log) -> OccupancyGrid:
 # -- odometry noise --------------------------------------------------------------------
 
 
-def test_noisy_odometry_is_relative_and_seeded():
+def test_increment_noise_odometry_is_relative_and_seeded():
     P = path()
-    exact = noisy_odometry(P, 0.0, 0.0, np.random.default_rng(0))
+    exact = increment_noise_odometry(P, 0.0, 0.0, np.random.default_rng(0))
     np.testing.assert_allclose(exact, P, atol=1e-9)
-    a = noisy_odometry(P, 0.1, 0.1, np.random.default_rng(3))
-    b = noisy_odometry(P, 0.1, 0.1, np.random.default_rng(3))
-    c = noisy_odometry(P, 0.1, 0.1, np.random.default_rng(4))
+    a = increment_noise_odometry(P, 0.1, 0.1, np.random.default_rng(3))
+    b = increment_noise_odometry(P, 0.1, 0.1, np.random.default_rng(3))
+    c = increment_noise_odometry(P, 0.1, 0.1, np.random.default_rng(4))
     np.testing.assert_array_equal(a, b)
     assert not np.allclose(a, c)
     np.testing.assert_array_equal(a[0], P[0])
@@ -120,7 +122,7 @@ def test_noisy_odometry_is_relative_and_seeded():
     steps[1:2001, 0] = np.arange(1, 2001)
     steps[2001:, 0] = 2000.0
     steps[2001:, 2] = np.angle(np.exp(1j * 0.5 * np.arange(1, 2001)))
-    o = noisy_odometry(steps, 0.1, 0.05, np.random.default_rng(1))
+    o = increment_noise_odometry(steps, 0.1, 0.05, np.random.default_rng(1))
     d = relative(o[:-1], o[1:])
     dist = np.hypot(d[:2000, 0], d[:2000, 1])
     assert np.std(dist) == pytest.approx(0.1, rel=0.1) and np.mean(dist) == pytest.approx(1.0, abs=0.01)
@@ -129,7 +131,67 @@ def test_noisy_odometry_is_relative_and_seeded():
     assert np.std(rot / 0.5) == pytest.approx(0.05, rel=0.1)
     np.testing.assert_allclose(np.hypot(d[2000:, 0], d[2000:, 1]), 0.0, atol=1e-9)
     with pytest.raises(ConfigError):
-        noisy_odometry(P, -0.1, 0.0, np.random.default_rng(0))
+        increment_noise_odometry(P, -0.1, 0.0, np.random.default_rng(0))
+
+
+def _straight(length_m: float, step_m: float) -> np.ndarray:
+    k = int(round(length_m / step_m))
+    P = np.zeros((k + 1, 3))
+    P[:, 0] = np.arange(k + 1) * step_m
+    return P
+
+
+def test_drift_odometry_errors_grow_with_distance_whatever_the_scan_rate():
+    drift = OdometryDrift(along=0.1, lateral=0.05, heading=0.03, rotation=0.1, heading_bias=0.0)
+    ends = {}
+    for step in (1.0, 0.05):  # a scan per metre, a scan per 5 cm
+        P = _straight(20.0, step)
+        runs = np.array([drift_odometry(P, drift, np.random.default_rng(s))[-1] for s in range(400)])
+        ends[step] = runs
+    for step, runs in ends.items():
+        # Driving straight turns the heading (a random walk of 0.03 rad per sqrt(m): 0.134 rad after 20 m).
+        assert np.std(runs[:, 2]) == pytest.approx(0.03 * np.sqrt(20.0), rel=0.15), step
+        # and leaves a sideways error (from the lateral walk and the heading walk integrated).
+        assert np.std(runs[:, 1]) > 0.05 * np.sqrt(20.0)
+        assert np.std(runs[:, 0] - 20.0) == pytest.approx(0.1 * np.sqrt(20.0), rel=0.2), step
+    # the same spread whether sliced into 20 or 400 increments
+    assert np.std(ends[1.0][:, 2]) == pytest.approx(np.std(ends[0.05][:, 2]), rel=0.2)
+    # the increment model, in contrast, never turns a straight drive and averages out with denser scans
+    inc = np.array([increment_noise_odometry(_straight(20.0, 0.05), 0.1, 0.1, np.random.default_rng(s))[-1]
+                    for s in range(200)])  # fmt: skip
+    np.testing.assert_allclose(inc[:, 1:], 0.0, atol=1e-9)
+    assert np.std(inc[:, 0] - 20.0) < 0.1 * np.sqrt(20.0) / 3
+
+
+def test_drift_odometry_bias_seed_and_validation():
+    P = _straight(10.0, 0.1)
+    biased = drift_odometry(P, OdometryDrift(0.0, 0.0, 0.0, 0.0, heading_bias=0.02), np.random.default_rng(0))
+    assert biased[-1, 2] == pytest.approx(0.2, abs=1e-9)  # 0.02 rad per metre over 10 m
+    assert biased[-1, 1] > 0.9  # the arc it drives bends left
+    exact = drift_odometry(P, OdometryDrift(0.0, 0.0, 0.0, 0.0, 0.0), np.random.default_rng(0))
+    np.testing.assert_allclose(exact, P, atol=1e-9)
+    a = drift_odometry(P, OdometryDrift(), np.random.default_rng(3))
+    np.testing.assert_array_equal(a, drift_odometry(P, OdometryDrift(), np.random.default_rng(3)))
+    with pytest.raises(ConfigError, match="lateral"):
+        OdometryDrift(lateral=-1.0)
+    with pytest.raises(ConfigError, match="odom_model"):
+        LogLocalizeConfig(odom_model="wheel")
+
+
+def test_localize_with_drift_odometry(corrected_log, log_map):
+    cfg = LogLocalizeConfig(particles=300, odom_model="drift")
+    s = localize_log(corrected_log, log_map, cfg, seed=0).summary
+    assert s["odometry"] == "synthetic (reference + drift per metre)" and s["odom_drift"] == OdometryDrift().as_list()
+    assert s["median_error_m"] < 0.1 and not s["diverged"] and not s["failed"]
+
+
+def test_diverged_is_strict_after_the_first_scan_within_bound(corrected_log, log_map):
+    # A wrong start 3 m off that never comes within 1 m: diverged (never within) and failed.
+    cfg = LogLocalizeConfig(particles=200, init_pose=tuple(corrected_log.reference[0] + [3.0, 0.0, 0.0]),
+                            init_std=(0.01, 0.01, 0.01), max_scans=20)  # fmt: skip
+    s = localize_log(corrected_log, log_map, cfg, seed=0).summary
+    assert s["first_within_diverge_scan"] is None or s["max_error_m"] > 1.0
+    assert s["diverged"] and s["failed"]
 
 
 # -- scan-to-map fit and the beam model -------------------------------------------------
@@ -256,13 +318,13 @@ def test_global_localization_on_a_raw_log(log_map):
     res = localize_log(raw, log_map, cfg, seed=2)
     s = res.summary
     assert s["median_error_m"] is None and s["global"] and s["beam_model"] == "amcl"
-    assert s["converged"] and not s["diverged"]
+    assert s["fit_converged"] and not s["diverged"]
     assert s["convergence_time_s"] is not None and s["convergence_time_s"] < 0.25 * raw.duration
     k = s["convergence_scan"]
     truth = path()
     err = np.hypot(*(res.estimate[k:, :2] - truth[k:, :2]).T)
     assert np.median(err) < 0.05
-    assert s["converged_attainable"] and s["convergence_scan_attainable"] <= k
+    assert s["fit_converged_attainable"] and s["convergence_scan_attainable"] <= k
 
 
 def test_global_start_scored_against_a_reference_counts_errors_from_when_it_found_the_robot(log_map):
@@ -374,7 +436,7 @@ def test_tracking_raw_wean_odometry_on_the_wean_map():
     cfg = LogLocalizeConfig(particles=500, init_pose=(39.9, 41.5, -1.7), init_std=(0.1, 0.1, 0.05))
     res = localize_log(log, grid, cfg, seed=0)
     s = res.summary
-    assert s["fit_median"] > 0.95 and s["converged"] and s["convergence_time_s"] < 2.0
+    assert s["fit_median"] > 0.95 and s["fit_converged"] and s["convergence_time_s"] < 2.0
     # Regression check, not ground truth: the Wean logs have no reference poses, and (43.1, 39.8) is
     # where this filter itself ended on these 150 scans when the test was written.
     assert np.hypot(*(res.estimate[-1, :2] - [43.1, 39.8])) < 0.5

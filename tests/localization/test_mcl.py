@@ -199,7 +199,7 @@ def test_uninitialised_update_localizes_globally_and_empty_scans_do_not_count(ro
         {"sigma_hit": 0.0},
         {"update_min_d": -1.0},
         {"cluster_radius": 0.0},
-        {"sensor_model": "beam"},
+        {"sensor_model": "sonar"},
         {"temperature": 0.0},
         {"sensor_model": "likelihood_field_product", "floor": False},  # relative scores with recovery on
     ],
@@ -218,8 +218,8 @@ def test_recovery_can_be_disabled():
 def test_sensor_model_by_name(rooms, drive):
     default = MonteCarloLocalizer(rooms, MCLConfig(), np.random.default_rng(0))
     assert isinstance(default.sensor_model, LikelihoodFieldModel)
-    with pytest.raises(ConfigError, match="sensor_model.*known: likelihood_field, likelihood_field_product"):
-        MCLConfig(sensor_model="beam")
+    with pytest.raises(ConfigError, match="sensor_model.*known: beam, likelihood_field, likelihood_field_product"):
+        MCLConfig(sensor_model="sonar")
     d = drive(rooms, TOUR, np.random.default_rng(2), start_theta=0.3)
     named = MCLConfig(particles=800, sensor_model="likelihood_field_product", temperature=20.0)
     by_name = MonteCarloLocalizer(rooms, named, np.random.default_rng(5))

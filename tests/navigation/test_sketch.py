@@ -7,8 +7,8 @@ import yaml
 from toponav.core.errors import ConfigError, ScenarioError
 from toponav.core.types import RobotSpec
 from toponav.eval.runner import run_trial
-from toponav.eval.sketch_bench import true_scales
 from toponav.eval.scenario import load_scenario
+from toponav.eval.sketch_bench import true_scales
 from toponav.io.ros_map import load_ros_map
 from toponav.maps.sketch import dominant_direction
 from toponav.navigation import NAVIGATORS

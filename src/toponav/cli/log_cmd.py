@@ -257,12 +257,12 @@ def map_cmd(
 def _scan_matched_map(log, cfg, noise, seed: int, report, poses_out: Path | None):
     """The map and the poses of --scan-match; figures against the reference when the log has one."""
     from toponav.core.fileio import atomic_write_text
-    from toponav.localization.log_localize import noisy_odometry
+    from toponav.localization.log_localize import increment_noise_odometry
     from toponav.localization.scan_match_mapping import ScanMatchMappingConfig, scan_matched_poses
 
     odom = log.odom
     if noise is not None:
-        odom = noisy_odometry(log.reference, noise[0], noise[1], np.random.default_rng(seed))
+        odom = increment_noise_odometry(log.reference, noise[0], noise[1], np.random.default_rng(seed))
     res = scan_matched_poses(log.scans, odom, ScanMatchMappingConfig(mapping=cfg), progress=report)
     st = res.stats
     doc: dict = {"log": str(log.report.path), "odom_noise": None if noise is None else list(noise), **st}
@@ -309,14 +309,15 @@ def _summary_table(s: dict, name: str) -> Table:
         row("max error [cm]", 100.0 * s["max_error_m"], "{:.1f}")
         row("median heading error [deg]", math.degrees(s["median_error_rad"]), "{:.2f}")
     row("diverged", s["diverged"])
+    row("failed", s["failed"])
     if s["global"] and "converged_error" in s:
         row(f"found (error <= {s['diverge_m']:g} m from) [s]", s["convergence_time_error_s"], "{:.1f}")
     row("fit median", s["fit_median"])
     if s["global"] or s.get("median_error_m") is None:
-        row("converged (strict)", s["converged"])
+        row("fit converged (strict)", s["fit_converged"])
         row("convergence time [s]", s["convergence_time_s"], "{:.1f}")
-        if "converged_attainable" in s:
-            row("converged (attainable)", s["converged_attainable"])
+        if "fit_converged_attainable" in s:
+            row("fit converged (attainable)", s["fit_converged_attainable"])
             row("convergence time, attainable [s]", s["convergence_time_attainable_s"], "{:.1f}")
         row("estimate jumps", s.get("estimate_jumps"))
         row("last jump [s]", s.get("last_jump_s"), "{:.1f}")
@@ -330,8 +331,25 @@ def localize_cmd(
     map_path: Annotated[Path, typer.Option("--map", help="ROS map YAML, or the Wean wean.dat(.gz).")],
     json_out: Annotated[Path, typer.Option("--json", help="Write the summary and per-scan records here.")],
     odom_noise: Annotated[
-        str, typer.Option(help="TRANS,ROT relative odometry noise added on corrected logs.")
+        str,
+        typer.Option(
+            help="TRANS,ROT relative noise of each odometry increment (--odom-model increment) on corrected logs."
+        ),
     ] = "0.1,0.1",
+    odom_model: Annotated[
+        str,
+        typer.Option(
+            help="How a corrected log's odometry is made: increment (length and rotation of each increment "
+            "scaled, --odom-noise) | drift (errors per metre driven, --odom-drift)."
+        ),
+    ] = "increment",
+    odom_drift: Annotated[
+        str,
+        typer.Option(
+            help="With --odom-model drift: ALONG,LATERAL [m per sqrt(m)],HEADING [rad per sqrt(m)],"
+            "ROTATION [rad per sqrt(rad)],BIAS [rad/m]."
+        ),
+    ] = "0.1,0.03,0.03,0.1,0.01",
     global_init: Annotated[bool, typer.Option("--global", help="Start from a uniform cloud over free space.")] = False,
     particles: Annotated[int | None, typer.Option(help="Particles (default 2000 tracking, 20000 global).")] = None,
     plot: Annotated[Path | None, typer.Option(help="Write a PNG of the run here.")] = None,
@@ -366,7 +384,8 @@ def localize_cmd(
     duration: Annotated[float, typer.Option(help="With --starts: log time [s] of each run.")] = 120.0,
     kidnap_after: Annotated[float, typer.Option(help="With --kidnap: when [s into the run] to kidnap.")] = 60.0,
 ) -> None:
-    """Run MCL over a log on a map; exit 1 when the run diverged (or, on a raw log, never converged).
+    """Run MCL over a log on a map; exit 1 when the run failed (the summary's `failed`: diverged from the
+    reference, or on a raw log the scans never came to fit the map).
 
     With --starts, the lost-and-found runs instead (global starts, and kidnaps with --kidnap); exit 0.
     """
@@ -402,6 +421,14 @@ def localize_cmd(
         )
         return
     noise = _floats(odom_noise, 2, "--odom-noise")
+    from toponav.localization.log_localize import ODOMETRY_MODELS, OdometryDrift
+
+    if odom_model not in ODOMETRY_MODELS:
+        raise ConfigError(f"--odom-model: expected one of {', '.join(ODOMETRY_MODELS)}, got {odom_model!r}")
+    try:
+        drift = OdometryDrift(*_floats(odom_drift, 5, "--odom-drift"))
+    except ConfigError as err:
+        raise ConfigError(f"--odom-drift: {err}") from None
     start = None if init_pose is None else _floats(init_pose, 3, "--init-pose")
     n = particles if particles is not None else (20000 if global_init else 2000)
     if n < 1:
@@ -423,6 +450,8 @@ def localize_cmd(
     cfg = LogLocalizeConfig(
         particles=n,
         odom_noise=noise,
+        odom_model=odom_model,
+        odom_drift=drift,
         global_init=global_init,
         init_pose=start,
         beam_model=beam_model,
@@ -450,7 +479,7 @@ def localize_cmd(
             mode = f"tracking, odometry noise {noise[0]:g}/{noise[1]:g}"
         plot_localization(result, grid, plot, title=f"{log.name} on {map_path.name} ({mode}, {n} particles)")
         console.print(f"plot: {plot}", markup=False)
-    raise typer.Exit(1 if s["diverged"] else 0)
+    raise typer.Exit(1 if s["failed"] else 0)
 
 
 def _lost_and_found(

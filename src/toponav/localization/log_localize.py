@@ -4,14 +4,28 @@ Two kinds of logs:
 
 - **Corrected logs** (a reference pose per scan, e.g. the Radish
   ``*-corrected`` logs). Such logs hold no raw odometry, so odometry is made
-  from consecutive reference poses with relative noise (:func:`noisy_odometry`):
-  each increment, seen from the previous pose, is split into its distance
-  ``d`` (along its direction of travel) and its rotation ``dtheta``; the
-  odometry reports ``d (1 + s_t n_1)`` along the same direction and
-  ``dtheta (1 + s_r n_2)``, ``n_1, n_2 ~ N(0, 1)`` drawn afresh for every
-  increment from a generator seeded by the run's seed, and integrates them
-  from the first reference pose. ``--odom-noise 0.1,0.1`` is "10 %
-  odometry noise". Every scan's estimate is compared with its reference pose.
+  from consecutive reference poses with one of two noise models:
+
+  - ``increment`` (:func:`increment_noise_odometry`, the default): each
+    increment, seen from the previous pose, is split into its distance
+    ``d`` (along its direction of travel) and its rotation ``dtheta``; the
+    odometry reports ``d (1 + s_t n_1)`` along the same direction and
+    ``dtheta (1 + s_r n_2)``, ``n_1, n_2 ~ N(0, 1)`` drawn afresh for every
+    increment. ``--odom-noise 0.1,0.1`` is this "10 % per-increment noise":
+    it scales only each increment's length and rotation, so driving
+    straight never turns the heading, there is no sideways error, and,
+    being drawn per increment, it averages out the more scans the log
+    holds per metre.
+  - ``drift`` (:func:`drift_odometry`, :class:`OdometryDrift`): errors that
+    grow with the distance driven, whatever the scan rate: random walks
+    along the travel, sideways and in heading with standard deviations per
+    square root of a metre (and in rotation per square root of a radian),
+    plus a systematic heading drift per metre (a wheel a little smaller
+    than the other).
+
+  Both draw from a generator seeded by the run's seed and integrate the
+  noisy increments from the first reference pose. Every scan's estimate is
+  compared with its reference pose.
 - **Raw logs** (odometry only: ``mit-csail.clf``, the CMU Wean logs). The
   log's odometry drives the filter unchanged; what is reported is the
   **scan-to-map fit** at the estimate (:class:`ScanFit`: the share of beam
@@ -66,8 +80,12 @@ RAW_ODOMETRY_ALPHAS = (0.1, 0.01, 0.1, 0.01)
 _SMALL_STEP = 1e-9
 
 
-def noisy_odometry(poses, trans_noise: float, rot_noise: float, rng: np.random.Generator) -> np.ndarray:
-    """Odometry ``(S, 3)`` made from consecutive poses with relative noise (see the module docstring).
+ODOMETRY_MODELS = ("increment", "drift")
+
+
+def increment_noise_odometry(poses, trans_noise: float, rot_noise: float, rng: np.random.Generator) -> np.ndarray:
+    """Odometry ``(S, 3)`` made from consecutive poses, each increment's length and rotation scaled by
+    a relative error drawn for that increment (the ``increment`` model of the module docstring).
 
     Parameters
     ----------
@@ -96,6 +114,101 @@ def noisy_odometry(poses, trans_noise: float, rot_noise: float, rng: np.random.G
     dist = np.hypot(d[:, 0], d[:, 1])
     scale = np.where(dist > _SMALL_STEP, (1.0 + trans_noise * n[:, 0]), 1.0)
     noisy = np.column_stack([d[:, 0] * scale, d[:, 1] * scale, d[:, 2] * (1.0 + rot_noise * n[:, 1])])
+    out[0] = P[0]
+    for i in range(noisy.shape[0]):
+        out[i + 1] = compose(out[i], noisy[i])
+    return out
+
+
+@dataclass(frozen=True)
+class OdometryDrift:
+    """The ``drift`` odometry model (:func:`drift_odometry`): errors per distance driven.
+
+    Parameters
+    ----------
+    along
+        Standard deviation [m per sqrt(m)] of the error along the direction of travel.
+    lateral
+        Standard deviation [m per sqrt(m)] of the sideways error.
+    heading
+        Standard deviation [rad per sqrt(m)] of the heading's random walk while driving.
+    rotation
+        Standard deviation [rad per sqrt(rad)] of the error of a turn.
+    heading_bias
+        Systematic heading drift [rad/m] (positive: turns left), the same over the whole run.
+
+    The defaults: 10 cm along and 3 cm sideways per sqrt(m), 0.03 rad (1.7 degrees) of heading
+    per sqrt(m), 0.1 rad per sqrt(rad) of turning and 0.01 rad (0.6 degrees) of drift per metre.
+    """
+
+    along: float = 0.1
+    lateral: float = 0.03
+    heading: float = 0.03
+    rotation: float = 0.1
+    heading_bias: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("along", "lateral", "heading", "rotation"):
+            v = getattr(self, name)
+            if not (v >= 0.0 and math.isfinite(v)):
+                raise ConfigError(f"odometry drift {name} must be a number >= 0, got {v!r}")
+        if not math.isfinite(self.heading_bias):
+            raise ConfigError(f"odometry drift heading_bias must be a finite number, got {self.heading_bias!r}")
+
+    def as_list(self) -> list[float]:
+        return [self.along, self.lateral, self.heading, self.rotation, self.heading_bias]
+
+
+def drift_odometry(poses, drift: OdometryDrift, rng: np.random.Generator) -> np.ndarray:
+    """Odometry ``(S, 3)`` from consecutive poses with errors that grow with the distance driven.
+
+    Each increment, seen from the previous pose, has length ``d`` and rotation ``dtheta``; the
+    odometry reports it moved by ``d + along sqrt(d) n_1`` along the direction of travel and
+    ``lateral sqrt(d) n_2`` across it, and turned by ``dtheta + heading_bias d + heading sqrt(d) n_3
+    + rotation sqrt(|dtheta|) n_4``, ``n_i ~ N(0, 1)`` drawn for every increment. The variances add
+    up along the path, so the error after ``L`` metres is the same however finely the path is
+    sliced into increments (scans).
+
+    Parameters
+    ----------
+    poses
+        ``(S, 3)`` reference poses ``T_map_base``.
+    drift
+        The model's parameters.
+    rng
+        Draws ``(S - 1, 4)`` standard normals.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(S, 3)`` odometry ``T_odom_base``, starting at ``poses[0]``.
+    """
+    if not isinstance(drift, OdometryDrift):
+        raise ConfigError("drift must be an OdometryDrift")
+    P = np.asarray(poses, dtype=np.float64)
+    if P.ndim != 2 or P.shape[1] != 3:
+        raise ConfigError(f"poses must be (S, 3), got shape {P.shape}")
+    out = np.empty_like(P)
+    if P.shape[0] == 0:
+        return out
+    d = relative(P[:-1], P[1:])
+    n = rng.standard_normal((max(P.shape[0] - 1, 0), 4))
+    dist = np.hypot(d[:, 0], d[:, 1])
+    root = np.sqrt(dist)
+    # Unit vectors along and across the direction of travel (x of the base for a step in place).
+    moving = dist > _SMALL_STEP
+    ux = np.where(moving, d[:, 0] / np.where(moving, dist, 1.0), 1.0)
+    uy = np.where(moving, d[:, 1] / np.where(moving, dist, 1.0), 0.0)
+    e_along = drift.along * root * n[:, 0]
+    e_side = drift.lateral * root * n[:, 1]
+    noisy = np.column_stack(
+        [
+            d[:, 0] + e_along * ux - e_side * uy,
+            d[:, 1] + e_along * uy + e_side * ux,
+            d[:, 2] + drift.heading_bias * dist + drift.heading * root * n[:, 2]
+            + drift.rotation * np.sqrt(np.abs(d[:, 2])) * n[:, 3],
+        ]
+    )  # fmt: skip
     out[0] = P[0]
     for i in range(noisy.shape[0]):
         out[i + 1] = compose(out[i], noisy[i])
@@ -164,7 +277,13 @@ class LogLocalizeConfig:
     particles
         Number of particles.
     odom_noise
-        ``(trans, rot)`` relative odometry noise added on corrected logs.
+        ``(trans, rot)`` relative noise of the ``increment`` odometry model on corrected logs.
+    odom_model
+        How a corrected log's odometry is made from its reference: ``"increment"``
+        (:func:`increment_noise_odometry` with ``odom_noise``) or ``"drift"``
+        (:func:`drift_odometry` with ``odom_drift``).
+    odom_drift
+        The ``drift`` model's parameters.
     global_init
         Initialise uniformly over the free cells instead of at the first pose.
     global_match
@@ -215,6 +334,8 @@ class LogLocalizeConfig:
 
     particles: int = 2000
     odom_noise: tuple[float, float] = (0.1, 0.1)
+    odom_model: str = "increment"
+    odom_drift: OdometryDrift = OdometryDrift()
     global_init: bool = False
     global_match: bool = True
     init_pose: tuple[float, float, float] | None = None
@@ -238,6 +359,10 @@ class LogLocalizeConfig:
             raise ConfigError(f"particles must be an integer >= 1, got {self.particles!r}")
         if len(self.odom_noise) != 2 or any(not (v >= 0.0 and math.isfinite(v)) for v in self.odom_noise):
             raise ConfigError(f"odom_noise must be two numbers >= 0 (trans, rot), got {self.odom_noise!r}")
+        if self.odom_model not in ODOMETRY_MODELS:
+            raise ConfigError(f"odom_model must be one of {', '.join(ODOMETRY_MODELS)}, got {self.odom_model!r}")
+        if not isinstance(self.odom_drift, OdometryDrift):
+            raise ConfigError("odom_drift must be an OdometryDrift")
         if len(self.init_std) != 3 or any(not (v >= 0.0 and math.isfinite(v)) for v in self.init_std):
             raise ConfigError(f"init_std must be three numbers >= 0, got {self.init_std!r}")
         if self.init_pose is not None and (
@@ -475,6 +600,18 @@ def converged_from(fit: np.ndarray, threshold: float, window: int, jumps: np.nda
     return k if k < len(fit) else None
 
 
+def _first_run_within(err: np.ndarray, bound: float, window: int) -> int | None:
+    """First index that starts ``window`` consecutive scored (finite) errors ``<= bound``, or None."""
+    idx = np.flatnonzero(np.isfinite(err))
+    ok = err[idx] <= bound
+    w = max(1, min(int(window), idx.size))
+    if idx.size == 0:
+        return None
+    run = np.convolve(ok.astype(np.int64), np.ones(w, dtype=np.int64), mode="valid")
+    hit = np.flatnonzero(run == w)
+    return int(idx[hit[0]]) if hit.size else None
+
+
 def _stats(x: np.ndarray) -> dict:
     x = x[np.isfinite(x)]
     if x.size == 0:
@@ -514,20 +651,28 @@ def localize_log(
     -------
     LogLocalization
         Per-scan series and a summary with ``median_error_m``, ``p95_error_m``,
-        ``max_error_m``, ``median_error_rad``, ``p95_error_rad``, ``diverged``,
+        ``max_error_m``, ``median_error_rad``, ``p95_error_rad``, ``diverged``, ``failed``,
         ``scans``, ``updates``, ``time_per_update_ms`` (mean wall time of the
-        steps that weighed a scan), ``fit_median``, ``fit_p05``, ``converged``,
+        steps that weighed a scan), ``fit_median``, ``fit_p05``, ``fit_converged``,
         ``convergence_scan``, ``convergence_time_s`` (log time from the first
         scan to the scan from which the fit stays at or above the threshold
         and after the estimate's last jump), ``estimate_jumps``,
         ``last_jump_s``, and with ``attainable_search`` the same against the attainable fit
-        (``converged_attainable``, ``convergence_time_attainable_s``,
-        ``scans_map_limited``). On a raw log ``diverged`` means "never
-        converged", against the attainable fit when it was searched. With a
-        reference and global initialisation, the errors count from the scan
-        after which every scored error stays within ``diverge_m``
+        (``fit_converged_attainable``, ``convergence_time_attainable_s``,
+        ``scans_map_limited``). ``fit_converged`` is a fit test only: the scans
+        fit the map at the estimate, not that the estimate is right.
+        ``diverged`` needs a reference (None on a raw log) and is strict: an
+        error above ``diverge_m`` after the filter found the robot, the first
+        of ``fit_window`` consecutive scored errors within it
+        (``first_within_diverge_scan``; never found also counts). With a
+        reference and global initialisation, the error statistics count from
+        the scan after which every scored error stays within ``diverge_m``
         (``converged_error``, ``convergence_time_error_s``,
-        ``errors_from_scan``), and ``diverged`` means there is no such scan.
+        ``errors_from_scan``). ``failed`` is what ``toponav log localize``
+        exits 1 on: ``diverged`` when tracking with a reference, no
+        ``converged_error`` scan with global initialisation and a reference,
+        and on a raw log no fit convergence (against the attainable fit when
+        it was searched).
     """
     config = config or LogLocalizeConfig()
     if config.max_scans is not None:
@@ -543,8 +688,14 @@ def localize_log(
     partial = ref is not None and not bool(np.all(np.isfinite(ref)))
     raw = bool(getattr(log, "raw_odometry", False))
     if ref is not None and not partial and not raw:
-        odom = noisy_odometry(ref, config.odom_noise[0], config.odom_noise[1], rng_odom)
-        noise = tuple(config.odom_noise)
+        if config.odom_model == "drift":
+            dr = config.odom_drift
+            odom = drift_odometry(ref, dr, rng_odom)
+            # The motion model's relative noise equivalent to the drift over a metre.
+            noise = (math.hypot(dr.along, dr.lateral), max(dr.rotation, math.hypot(dr.heading, dr.heading_bias)))
+        else:
+            odom = increment_noise_odometry(ref, config.odom_noise[0], config.odom_noise[1], rng_odom)
+            noise = tuple(config.odom_noise)
     else:
         if partial and not config.global_init and config.init_pose is None:
             # Start at the first scan with a reference pose.
@@ -653,7 +804,15 @@ def localize_log(
         "floor": bool(floor) if beam_model == "product" else None,
         "scans_not_weighed": int(getattr(mcl.sensor_model, "n_gated", 0)),
         "odom_noise": list(noise),
-        "odometry": "log" if own_odometry else "synthetic (reference + noise)",
+        "odom_model": None if own_odometry else config.odom_model,
+        "odom_drift": config.odom_drift.as_list() if not own_odometry and config.odom_model == "drift" else None,
+        "odometry": "log"
+        if own_odometry
+        else (
+            "synthetic (reference + drift per metre)"
+            if config.odom_model == "drift"
+            else "synthetic (reference + per-increment relative noise)"
+        ),
         "reference_scans": 0 if ref is None else int(np.count_nonzero(np.all(np.isfinite(ref), axis=1))),
         "seed": int(seed),
         "time_per_update_ms": float(ms[updated].mean()) if updated.any() else None,
@@ -667,7 +826,7 @@ def localize_log(
         "jump_rad": float(config.jump_rad),
         "estimate_jumps": int(jumps.size),
         "last_jump_s": float(res.t[int(jumps[-1]) + 1] - res.t[0]) if jumps.size else None,
-        "converged": k is not None,
+        "fit_converged": k is not None,
         "convergence_scan": k,
         "convergence_time_s": None if k is None else float(res.t[k] - res.t[0]),
         "filter_converged_end": bool(conv[-1]),
@@ -679,7 +838,7 @@ def localize_log(
         att = res.attainable
         summary.update(
             scans_map_limited=int(np.count_nonzero(np.isfinite(att) & (att < thr))),
-            converged_attainable=k_att is not None,
+            fit_converged_attainable=k_att is not None,
             convergence_scan_attainable=k_att,
             convergence_time_attainable_s=None if k_att is None else float(res.t[k_att] - res.t[0]),
         )
@@ -691,6 +850,12 @@ def localize_log(
         # within diverge_m: the reference says when the filter found the robot, whatever the fit says.
         k_err = error_convergence_index(err, config.diverge_m)
         start_i = (n if k_err is None else k_err) if config.global_init else 0
+        # Strict: diverged once an error exceeds diverge_m after the filter first found the robot, the
+        # first scan of fit_window consecutive scored errors within diverge_m (from the start when
+        # tracking); never found counts as diverged too.
+        first_in = _first_run_within(err, config.diverge_m, config.fit_window)
+        later = err[first_in:] if first_in is not None else err[:0]
+        diverged = first_in is None or bool(np.any(later[np.isfinite(later)] > config.diverge_m))
         e, a = _stats(err[start_i:]), _stats(erad[start_i:])
         summary.update(
             median_error_m=e["median"],
@@ -703,15 +868,18 @@ def localize_log(
             errors_from_scan=int(start_i),
             converged_error=k_err is not None,
             convergence_time_error_s=None if k_err is None else float(res.t[k_err] - res.t[0]),
-            diverged=bool(start_i >= n or np.any(err[start_i:] > config.diverge_m)),
+            diverged=diverged,
+            first_within_diverge_scan=first_in,
             diverge_m=float(config.diverge_m),
+            failed=diverged if not config.global_init else k_err is None,
         )
     else:
         summary.update(
             median_error_m=None,
             p95_error_m=None,
             median_error_rad=None,
-            diverged=k_att is None,
+            diverged=None,
+            failed=k_att is None,
         )
     if k is not None:
         after = fit[k:]

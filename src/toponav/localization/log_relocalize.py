@@ -44,7 +44,7 @@ from toponav.core.errors import ConfigError
 from toponav.core.se2 import compose, inverse
 from toponav.localization.confidence import ConfidenceConfig, LocalizerState
 from toponav.localization.global_match import GlobalMatcher
-from toponav.localization.log_localize import GLOBAL_TEMPERATURE, default_mcl_config, noisy_odometry
+from toponav.localization.log_localize import GLOBAL_TEMPERATURE, default_mcl_config, increment_noise_odometry
 from toponav.localization.mcl import MonteCarloLocalizer
 from toponav.localization.relocalize import RelocalizeConfig, Relocalizer, RelocEvent
 from toponav.maps.grid import OccupancyGrid
@@ -361,7 +361,7 @@ def relocalize_run(
     ref = np.asarray(ref_all[idx], dtype=np.float64)
     ss = np.random.SeedSequence([int(seed), int(start_scan)])
     rng_odom, rng_filter, rng_kidnap = (np.random.default_rng(s) for s in ss.spawn(3))
-    odom = noisy_odometry(ref, config.odom_noise[0], config.odom_noise[1], rng_odom)
+    odom = increment_noise_odometry(ref, config.odom_noise[0], config.odom_noise[1], rng_odom)
     rc = config.relocalize
     mcl_cfg = default_mcl_config(
         rc.global_particles, tuple(config.odom_noise), True, config.beam_model, grid.resolution

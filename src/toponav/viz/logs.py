@@ -126,10 +126,10 @@ def plot_localization(
     ax_fit.axhline(thr, color="0.4", ls="--", lw=0.8, label=f"threshold {thr:g}")
     if s.get("global") or not has_ref:
         if k is not None:
-            ax_fit.axvline(x[int(k)], color="tab:green", lw=1.0, label="converged (strict)")
+            ax_fit.axvline(x[int(k)], color="tab:green", lw=1.0, label="fit converged (strict)")
         ka = s.get("convergence_scan_attainable")
         if ka is not None and ka != k:
-            ax_fit.axvline(x[int(ka)], color="tab:olive", lw=1.0, ls="--", label="converged (attainable)")
+            ax_fit.axvline(x[int(ka)], color="tab:olive", lw=1.0, ls="--", label="fit converged (attainable)")
     ax_fit.set_ylim(0.0, 1.02)
     ax_fit.set_xlabel(xlabel)
     ax_fit.set_ylabel("scan-to-map fit")

@@ -129,6 +129,8 @@ class Profile:
     fleet: int
     fleet_steps: int
     irsim_steps: int
+    irsim_robots: int
+    irsim_map_size: int
     demo: bool
     repeats: int
 
@@ -152,17 +154,19 @@ PROFILES: dict[str, Profile] = {
         sim_steps=3000,
         fleet=100,
         fleet_steps=30,
-        irsim_steps=3,
+        irsim_steps=100,
+        irsim_robots=2,
+        irsim_map_size=400,
         demo=True,
         repeats=5,
     ),
     "quick": Profile(
         name="quick",
-        rays=200_000,
+        rays=100_000,
         office_size=2000,
         corridor_size=1200,
         max_range_cells=400,
-        mcl_sizes=((2000, 60), (100_000, 100)),
+        mcl_sizes=((2000, 60),),
         mcl_repeats=50,
         amcl_max_particles=2000,
         field_size=2000,
@@ -174,7 +178,9 @@ PROFILES: dict[str, Profile] = {
         sim_steps=500,
         fleet=20,
         fleet_steps=5,
-        irsim_steps=1,
+        irsim_steps=10,
+        irsim_robots=1,
+        irsim_map_size=400,
         demo=False,
         repeats=3,
     ),
@@ -197,6 +203,8 @@ PROFILES: dict[str, Profile] = {
         fleet=2,
         fleet_steps=2,
         irsim_steps=1,
+        irsim_robots=1,
+        irsim_map_size=200,
         demo=False,
         repeats=1,
     ),

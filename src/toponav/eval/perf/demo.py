@@ -20,7 +20,7 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
                 "toponav demo wall time",
                 "s",
                 None,
-                f"<= {DEMO_GOAL_S:g} s",
+                f"<= {DEMO_GOAL_S:g} s, exit code 0",
                 None,
                 note=f"skipped in the {profile.name} profile",
             )
@@ -32,6 +32,7 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
             [sys.executable, "-m", "toponav", "demo", "--out", d], capture_output=True, text=True, check=False
         )
         wall = time.perf_counter() - t0
-    ok = proc.returncode in (0, 1)  # 1: the demo ran but a task failed
-    note = f"exit code {proc.returncode}"
-    return [absolute("toponav demo wall time", "s", wall, f"<= {DEMO_GOAL_S:g} s", ok and wall <= DEMO_GOAL_S, note)]
+    ok = proc.returncode == 0  # 1: a task failed, 2: an error; either fails the goal
+    note = f"exit code {proc.returncode}" + ("" if ok else " (the demo did not succeed)")
+    goal = f"<= {DEMO_GOAL_S:g} s, exit code 0"
+    return [absolute("toponav demo wall time", "s", wall, goal, ok and wall <= DEMO_GOAL_S, note)]

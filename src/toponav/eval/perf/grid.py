@@ -19,7 +19,16 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from toponav.eval.perf._harness import Profile, Result, compare, median_time, optional_import, peer_failed, threads
+from toponav.eval.perf._harness import (
+    PEER_MISSING,
+    Profile,
+    Result,
+    compare,
+    median_time,
+    optional_import,
+    peer_failed,
+    threads,
+)
 from toponav.eval.perf.maps import random_obstacle_grid
 from toponav.planning.grid_search import astar_grid, path_cost
 
@@ -68,9 +77,14 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
     ref_ours = reference_costs(blocked, queries, float(np.sqrt(2.0)))
     ok_ours = all(abs(a - b) <= 1e-9 * b for a, b in zip(c_ours, ref_ours))
     t_peer = None
-    note = f"toponav cost (length) {' / '.join(f'{v:.2f}' for v in c_ours)}, Dijkstra {' / '.join(f'{v:.2f}' for v in ref_ours)}"
+    note = (
+        f"toponav cost (length) {' / '.join(f'{v:.2f}' for v in c_ours)},"
+        f" Dijkstra {' / '.join(f'{v:.2f}' for v in ref_ours)}"
+    )
     ok_peer = False
-    if peer is not None:
+    if peer is None:
+        note = f"{PEER_MISSING}; {note}"
+    else:
         progress("grid: pyastar2d")
         w = np.where(blocked, np.inf, 1.0).astype(np.float32)
         try:

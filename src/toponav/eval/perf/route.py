@@ -155,7 +155,8 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
             ms = t_ours * 1e3
             bench = f"route query {words}, road grid {n} nodes ({label}), median of {len(pairs)} pairs"
             for name in PEERS:
-                peer_name = f"{name} {words}" + (" (bidirectional)" if name == "networkx" and algo == "dijkstra" else "")
+                bidir = name == "networkx" and algo == "dijkstra"
+                peer_name = f"{name} {words}" + (" (bidirectional)" if bidir else "")
                 goal = f"faster than {name}'s {words}, same path costs"
                 q = queries[name]
                 if q is None:

@@ -1,15 +1,18 @@
-"""Simulation step rate: one robot in real-time factors, 100 robots against ir-sim.
+"""Simulation step rate: one robot in real-time factors, a fleet, and a few robots against ir-sim.
 
 The robot is a 0.25 m disc with a 683-beam lidar (240 degrees, 5.6 m: a
 Hokuyo URG-04LX) on the office map, stepped at dt = 0.1 s with a scan every
 step, driving arcs. A step is ``observe()`` (the scan) plus ``step(cmd)``
 (motion, collision check, odometry). For the fleet, every robot is a
 :class:`~toponav.sim.simulator.Simulator` in one shared
-:class:`~toponav.sim.world.World`; toponav's robots do not see one another,
-ir-sim's do (its lidar also intersects the other robots' discs). ir-sim gets
-the same map as an obstacle image (0.05 m cells), the same lidar and the
-same robot starts, and steps with ``env.step`` (its world-building time is
-not counted).
+:class:`~toponav.sim.world.World`; toponav's robots do not see one another.
+The row against ir-sim does the same work on both sides: ir-sim gets the
+same map as an obstacle image at the same 0.05 m cells, the same lidar and
+the same robot starts, its robots are ``unobstructed`` (no lidar sees them,
+they stop only at the map, as toponav's), and it steps with ``env.step``
+over at least 100 steps (its world-building time is not counted). ir-sim
+intersects every beam with the map's segments in Python (about 0.3 s per
+robot and step), so that row runs a few robots on a 400 x 400 office.
 """
 
 from __future__ import annotations
@@ -74,6 +77,8 @@ def _irsim_env(irsim, grid: OccupancyGrid, starts: np.ndarray, folder: str):
                 "state": [float(p[0]), float(p[1]), float(p[2]), 0.0],
                 "goal": [float(p[0]) + 1.0, float(p[1]), 0.0],
                 "vel_max": [1.0, 1.5],
+                # Seen by no lidar and stopping only at the map, as toponav's robots.
+                "unobstructed": True,
                 "sensors": [
                     {
                         "type": "lidar2d",
@@ -122,6 +127,20 @@ def _irsim_rate(grid: OccupancyGrid, starts: np.ndarray, steps: int) -> float:
                 pass
 
 
+def _fleet_rate(world: World, spec: RobotSpec, starts: np.ndarray, steps: int) -> float:
+    """Steps per second of a fleet of robots in one world, each a scan and a motion step per step."""
+    with threads(1):
+        fleet = [Simulator(world, spec, p, np.random.default_rng(100 + j), dt=DT) for j, p in enumerate(starts)]
+        for s in fleet:
+            s.observe()
+        t0 = time.perf_counter()
+        for k in range(steps):
+            for j, s in enumerate(fleet):
+                s.observe()
+                s.step(_command(k, j))
+        return steps / (time.perf_counter() - t0)
+
+
 def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> list[Result]:
     grid = office_grid(profile.sim_map_size, seed=2)
     world = World(grid)
@@ -156,36 +175,47 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
     k_fleet = profile.fleet
     progress(f"sim: {k_fleet} robots")
     starts = _starts(world, k_fleet, rng)
-    with threads(1):
-        fleet = [Simulator(world, spec, p, np.random.default_rng(100 + j), dt=DT) for j, p in enumerate(starts)]
-        for s in fleet:
-            s.observe()
-        t0 = time.perf_counter()
-        for k in range(profile.fleet_steps):
-            for j, s in enumerate(fleet):
-                s.observe()
-                s.step(_command(k, j))
-        ours = profile.fleet_steps / (time.perf_counter() - t0)
+    ours = _fleet_rate(world, spec, starts, profile.fleet_steps)
+    out.append(
+        Result(
+            f"simulation, {k_fleet} robots, {LIDAR.beams}-beam lidars, {map_name}, 1 thread",
+            "steps/s",
+            ours,
+            note=f"{ours * k_fleet * DT:.0f}x real time over all robots",
+        )
+    )
+    # Against ir-sim, the same work on both sides: a smaller map (ir-sim's world build on the big one
+    # takes a minute), robots that see and stop at the map only, >= 100 timed steps.
+    small = office_grid(profile.irsim_map_size, seed=2)
+    small_world = World(small)
+    k_ir = profile.irsim_robots
+    small_starts = _starts(small_world, k_ir, np.random.default_rng(6))
+    ours_small = _fleet_rate(small_world, spec, small_starts, max(profile.irsim_steps, 100))
     peer = _import_irsim()
     rate = None
     note = ""
     if peer is not None:
-        progress(f"sim: ir-sim, {k_fleet} robots")
+        progress(f"sim: ir-sim, {k_ir} robots, {profile.irsim_steps} steps")
         try:
-            rate = _irsim_rate(grid, starts, profile.irsim_steps)
-            note = f"ir-sim timed over {profile.irsim_steps} step(s); its robots also see each other"
+            rate = _irsim_rate(small, small_starts, profile.irsim_steps)
+            note = (
+                f"ir-sim timed over {profile.irsim_steps} steps; on both sides the robots see and collide with "
+                "the map only (ir-sim: unobstructed robots), 0.05 m cells"
+            )
         except Exception as exc:
             note = peer_failed(exc)
     out.append(
         compare(
-            f"simulation, {k_fleet} robots, {LIDAR.beams}-beam lidars, {map_name}, 1 thread",
+            f"simulation, {k_ir} robot{'s' if k_ir > 1 else ''}, {LIDAR.beams}-beam lidars,"
+            f" {small.shape[0]}x{small.shape[1]} office, 1 thread",
             "steps/s",
-            ours,
+            ours_small,
             "ir-sim",
             rate,
             higher_is_better=True,
-            min_speedup=2.0,
-            note=note,
+            min_speedup=2.0 if profile.irsim_steps >= 100 else None,
+            goal=">= 2x ir-sim" if profile.irsim_steps >= 100 else None,
+            note=note if profile.irsim_steps >= 100 else f"{note}; no goal under 100 steps",
         )
     )
     return out

@@ -111,7 +111,8 @@ def run_suite(
     Returns
     -------
     dict
-        ``{"suite", "profile", "started", "duration_s", "machine", "results": [row, ...]}``;
+        ``{"suite", "profile", "started", "duration_s", "benchmark_durations_s", "machine",
+        "results": [row, ...]}``;
         each row has ``benchmark, unit, toponav, peer, peer_value, speedup,
         goal, meets_goal, note`` (see :class:`Result`).
     """
@@ -126,8 +127,11 @@ def run_suite(
     load_before = machine_info()["load_average"]
     t0 = time.perf_counter()
     results: list[Result] = []
+    durations: dict[str, float] = {}
     for name in names:
+        t1 = time.perf_counter()
         results.extend(BENCHMARKS[name](p, progress))
+        durations[name] = round(time.perf_counter() - t1, 1)
     machine = machine_info()
     machine["load_average_before"] = load_before
     return {
@@ -135,6 +139,7 @@ def run_suite(
         "profile": p.name,
         "started": started,
         "duration_s": round(time.perf_counter() - t0, 1),
+        "benchmark_durations_s": durations,
         "machine": machine,
         "results": [r.to_dict() for r in results],
     }
