@@ -4,10 +4,12 @@
 
     toponav bench perf [--quick] [--only raycast,mcl,...] [--json OUT] [--markdown OUT.md]
     toponav bench sketch [--worlds office-loop,willow-garage] [--trials 10] [--quick] [--out DIR] [--json OUT]
+                         [--executor local|ray[:ADDRESS]]
     toponav bench floorplan [--worlds hospital-section,...] [--trials 10] [--quick] [--workers N] [--out DIR]
-                            [--json OUT] [--data ../shared/data]
+                            [--json OUT] [--data ../shared/data] [--executor local|ray[:ADDRESS]]
     toponav bench realmaps [--methods metric,topometric,sketch] [--maps willow-garage,...] [--trials 3] [--quick]
                            [--workers K] [--out DIR] [--json OUT] [--data ../shared/data]
+                           [--executor local|ray[:ADDRESS]]
 
 Peers come from the ``bench`` extra (``pip install -e ".[bench]"``, see
 docs/performance.md); a missing one leaves its rows marked "peer not
@@ -28,6 +30,8 @@ from rich.markup import escape
 from rich.table import Table
 
 from toponav.cli.outputs import check_output_dir, check_output_file, check_seed
+from toponav.cli.sweep_cmd import EXECUTOR_HELP
+from toponav.eval.executors import parse_executor
 
 bench_app = typer.Typer(
     help="Benchmarks: toponav's hot paths beside the libraries a user would otherwise pick.", no_args_is_help=True
@@ -160,6 +164,7 @@ def sketch(
     quick: Annotated[bool, typer.Option("--quick", help="2 trials of the first 2 paths: a smoke run.")] = False,
     methods: Annotated[str, typer.Option(help="Comma-separated methods: sketch,metric.")] = "sketch,metric",
     workers: Annotated[int | None, typer.Option(help="Worker processes (default: all cores).")] = None,
+    executor: Annotated[str, typer.Option("--executor", help=EXECUTOR_HELP)] = "local",
     json_out: Annotated[Path | None, typer.Option("--json", help="Also write the results JSON here.")] = None,
 ) -> None:
     """The sketch paper's experiment: 4 sketches x sequential paths x trials, `sketch` beside `metric`."""
@@ -169,6 +174,7 @@ def sketch(
 
     check_output_dir(out, "--out")
     check_output_file(json_out, "--json")
+    ex = parse_executor(executor, workers)
     names = [w.strip() for w in worlds.split(",") if w.strip()] if worlds else None
     meths = [m.strip() for m in methods.split(",") if m.strip()]
     n_trials, n_paths = (2, 2) if quick else (trials, None)
@@ -190,7 +196,7 @@ def sketch(
 
         doc = run_sketch_bench(
             out, data_dir=data, worlds=names, methods=meths, trials=n_trials, paths=n_paths, workers=workers,
-            progress=done,
+            executor=ex, progress=done,
         )  # fmt: skip
     for w, per_method in doc["summary"].items():
         for m in sorted(per_method, key=lambda m: (m != "sketch", m)):
@@ -270,6 +276,7 @@ def floorplan(
     methods: Annotated[str, typer.Option("--methods", help="Comma-separated methods.")] = "topometric,metric",
     people: Annotated[int | None, typer.Option("--people", help="People per world (default: the world's own).")] = None,
     workers: Annotated[int | None, typer.Option("--workers", help="Worker processes (default: all cores).")] = None,
+    executor: Annotated[str, typer.Option("--executor", help=EXECUTOR_HELP)] = "local",
     seed: Annotated[int, typer.Option("--seed", help="Seed of the worlds' perturbations.")] = 0,
     success_radius: Annotated[
         float, typer.Option("--success-radius", help="Goal radius [m] in the world frame.")
@@ -296,6 +303,7 @@ def floorplan(
         routes=routes,
         max_legs=2 if quick else None,
         workers=workers,
+        executor=parse_executor(executor, workers),
         seed=seed,
         data_dir=data,
         people=people,
@@ -387,6 +395,7 @@ def realmaps(
         typer.Option("--quick", help="Smoke size: 4 small maps, 2 tours of 3 goals (unless --maps/--trials/--goals)."),
     ] = False,
     workers: Annotated[int | None, typer.Option("--workers", help="Worker processes (default: all cores).")] = None,
+    executor: Annotated[str, typer.Option("--executor", help=EXECUTOR_HELP)] = "local",
     out: Annotated[Path, typer.Option("--out", help="Folder for maps, scenarios, figures, JSON and Markdown.")] = Path(
         "toponav-bench-realmaps"
     ),
@@ -418,6 +427,7 @@ def realmaps(
         data_dir=data,
         figures=figures,
         people=people,
+        executor=parse_executor(executor, workers),
     )
     chosen, notes = rm.resolve_maps(cfg)  # bad input fails here, before any work
     if list_maps:

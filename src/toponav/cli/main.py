@@ -21,6 +21,7 @@ from rich.table import Table
 
 import toponav
 from toponav.cli.outputs import check_output_dir, check_output_file, check_seed
+from toponav.cli.sweep_cmd import EXECUTOR_HELP
 from toponav.core.config import MAX_TRIALS
 from toponav.core.errors import ToponavError
 
@@ -72,6 +73,7 @@ def _add_subcommands() -> None:
     from toponav.cli.log_cmd import log_app
     from toponav.cli.route_cmd import route_app
     from toponav.cli.sketch_cmd import sketch_app
+    from toponav.cli.sweep_cmd import sweep
     from toponav.cli.vision_cmd import vision_app
 
     app.add_typer(bench_app, name="bench")
@@ -80,6 +82,7 @@ def _add_subcommands() -> None:
     app.add_typer(route_app, name="route")
     app.add_typer(sketch_app, name="sketch")
     app.add_typer(vision_app, name="vision")
+    app.command("sweep")(sweep)
 
 
 _add_subcommands()
@@ -123,7 +126,7 @@ def _summary_table(result) -> Table:
     return table
 
 
-def _run_with_progress(scenario, workers: int | None):
+def _run_with_progress(scenario, workers: int | None, executor=None):
     from toponav.eval.runner import run_scenario
 
     with Progress(
@@ -142,7 +145,7 @@ def _run_with_progress(scenario, workers: int | None):
             progress.console.print(f"  seed {trial.seed}: {ok}/{len(trial.records)} tasks succeeded")
             progress.advance(bar)
 
-        return run_scenario(scenario, workers=workers, on_trial=done)
+        return run_scenario(scenario, workers=workers, on_trial=done, executor=executor)
 
 
 @app.command()
@@ -154,6 +157,7 @@ def run(
     report: Annotated[Path | None, typer.Option(help="Write report.md, PNGs and results.json here.")] = None,
     workers: Annotated[int | None, typer.Option(help="Worker processes (default: all cores).")] = None,
     seed: Annotated[int | None, typer.Option(help="First seed (>= 0).")] = None,
+    executor: Annotated[str, typer.Option("--executor", help=EXECUTOR_HELP)] = "local",
     max_trials: Annotated[
         int,
         typer.Option(
@@ -179,10 +183,13 @@ def run(
     check_seed(seed)
     check_output_file(json_out, "--json")
     check_output_dir(report, "--report")
+    from toponav.eval.executors import parse_executor
+
+    ex = parse_executor(executor, workers)
     sc = load_scenario(scenario, max_trials=max_trials).with_overrides(
         method=method, trials=trials, seed=seed, max_trials=max_trials
     )
-    result = _run_with_progress(sc, workers)
+    result = _run_with_progress(sc, workers, ex)
     console.print(_summary_table(result))
     if json_out is not None:
         write_results_json(result, json_out)

@@ -193,6 +193,8 @@ class BenchConfig:
         Keep only the first this many legs of each route (None: all).
     workers
         Worker processes per run (None: all cores).
+    executor
+        Where the trials run (:mod:`toponav.eval.executors`); None: local worker processes.
     seed
         Seed of the worlds' perturbations (the trials' seeds are their own).
     data_dir
@@ -214,6 +216,7 @@ class BenchConfig:
     routes: Mapping[str, Mapping[str, Sequence[str]]] | None = None
     max_legs: int | None = None
     workers: int | None = None
+    executor: Any = None
     seed: int = 0
     data_dir: Path | None = None
     people: int | None = None
@@ -427,7 +430,10 @@ def run_bench(
         sc = route_scenario(prepared[w], r, m, cfg)
         label = f"{w} · {r} · {m}"
         res = run_scenario(
-            sc, workers=cfg.workers, on_trial=(lambda _t, lab=label: on_trial(lab)) if on_trial else None
+            sc,
+            workers=cfg.workers,
+            on_trial=(lambda _t, lab=label: on_trial(lab)) if on_trial else None,
+            executor=cfg.executor,
         )
         results[(w, r, m)] = res
         trial_docs.extend(_trial_doc(w, r, m, t) for t in res.trials)

@@ -571,6 +571,10 @@ class RealMapsConfig:
         Goals per tour (tasks per trial), after the start.
     workers
         Worker processes (None: all cores).
+    executor
+        Where the trials run (:mod:`toponav.eval.executors`); None or local: this machine's
+        worker processes. On a Ray cluster each trial is a task; its failure figures are
+        written by the node that ran it (under ``out`` on that node's file system).
     seed
         Seed of the tours, worlds and sketches (the trials' seeds are their own).
     data_dir
@@ -591,6 +595,7 @@ class RealMapsConfig:
     data_dir: Path | None = None
     figures: bool = True
     people: bool = True
+    executor: Any = None
 
     def __post_init__(self) -> None:
         if self.maps is not None:
@@ -1246,6 +1251,8 @@ def run_realmaps(cfg: RealMapsConfig, out: Path, progress: Progress | None = Non
     warmed: set[str] = set()
     pool: ProcessPoolExecutor | None = None
     pending: dict[Future, Job] = {}
+    remote = cfg.executor if cfg.executor is not None and cfg.executor.name != "local" else None
+    remote_jobs: list[Job] = []
 
     def collect(block: bool) -> None:
         if not pending:
@@ -1277,6 +1284,14 @@ def run_realmaps(cfg: RealMapsConfig, out: Path, progress: Progress | None = Non
                     progress.done(f"{m.name}: left out")
             for job in mjobs:
                 jobs[job.key] = job
+            if remote is not None:
+                for job in mjobs:
+                    if job.method not in warmed:
+                        say(f"compiling {job.method}")
+                        warm_up(job.scenario)  # into numba's on-disk cache, which the Ray workers load
+                        warmed.add(job.method)
+                remote_jobs.extend(mjobs)
+                continue
             if workers <= 1:
                 for job in mjobs:
                     say(job.label)
@@ -1299,6 +1314,12 @@ def run_realmaps(cfg: RealMapsConfig, out: Path, progress: Progress | None = Non
             say("running trials")
         while pending:
             collect(block=True)
+        if remote is not None and remote_jobs:
+            say(f"running trials on {remote.name}")
+            for i, res in remote.map_unordered(run_job, remote_jobs):
+                results[remote_jobs[i].key] = res
+                if progress.done:
+                    progress.done(remote_jobs[i].label)
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)

@@ -3,7 +3,8 @@
 Every trial is independent and seeded: the simulator and the navigator get
 their own random streams from the trial's seed, so the same scenario and seed
 give the same records bit for bit, in any worker process, in any order.
-Trials run in parallel worker processes.
+Trials run in parallel worker processes, or on a Ray cluster
+(:mod:`toponav.eval.executors`).
 """
 
 from __future__ import annotations
@@ -334,12 +335,21 @@ def run_scenario(
     *,
     workers: int | None = None,
     on_trial: Callable[[TrialResult], None] | None = None,
+    executor=None,
 ) -> RunResult:
     """Run every seed of ``scenario``; ``workers`` processes (default: all cores).
 
     ``on_trial`` is called in the parent process as each trial finishes (in
-    completion order); the result lists trials by seed.
+    completion order); the result lists trials by seed. ``executor`` (see
+    :mod:`toponav.eval.executors`) runs the trials elsewhere, e.g. on a Ray
+    cluster; None or a local one runs them here. The records are the same
+    bit for bit either way.
     """
+    if executor is not None and executor.name != "local":
+        trials = executor.run_trials([(scenario, s) for s in scenario.seeds], on_trial)
+        return RunResult(scenario, trials)
+    if executor is not None and workers is None:
+        workers = executor.workers
     seeds = list(scenario.seeds)
     n_workers = min(workers or default_workers(), len(seeds))
     results: dict[int, TrialResult] = {}

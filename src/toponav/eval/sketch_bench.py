@@ -244,6 +244,7 @@ def run_sketch_bench(
     trials: int = 10,
     paths: int | None = None,
     workers: int | None = None,
+    executor=None,
     figures: bool = True,
     params: dict[str, dict[str, Any]] | None = None,
     progress: Callable[[str, int], None] | None = None,
@@ -256,6 +257,8 @@ def run_sketch_bench(
         Names to run (default: all available).
     paths
         Use only the first ``paths`` paths of each route (smoke runs).
+    executor
+        Where the trials run (:mod:`toponav.eval.executors`); None: local worker processes.
     params
         Method name -> parameters overriding its defaults (as a scenario's ``params``).
     progress
@@ -327,7 +330,7 @@ def run_sketch_bench(
                         params=dict((params or {}).get(method, {})),
                     )
                     sc = scenario_from_model(ScenarioModel.model_validate(d), base)
-                    res = run_scenario(sc, workers=workers)
+                    res = run_scenario(sc, workers=workers, executor=executor)
                     run = PathRun(bw.name, spec.label, method, a, b, length, res)
                     try:
                         ref = plan_sketch.plan(np.array(start_s[:2]), np.array(doc["places"][b]["prior"]))
