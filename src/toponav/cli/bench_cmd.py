@@ -161,8 +161,16 @@ def sketch(
     ] = Path("../shared/data"),
     worlds: Annotated[str | None, typer.Option(help="Comma-separated worlds (office-loop, willow-garage).")] = None,
     trials: Annotated[int, typer.Option(help="Trials per path, sketch and method.")] = 10,
-    quick: Annotated[bool, typer.Option("--quick", help="2 trials of the first 2 paths: a smoke run.")] = False,
-    methods: Annotated[str, typer.Option(help="Comma-separated methods: sketch,metric.")] = "sketch,metric",
+    quick: Annotated[
+        bool,
+        typer.Option(
+            "--quick",
+            help="1 trial of the first path on office-loop, method sketch (unless --worlds / --methods): a smoke run.",
+        ),
+    ] = False,
+    methods: Annotated[
+        str | None, typer.Option(help="Comma-separated methods: sketch,metric [default: both; sketch with --quick].")
+    ] = None,
     workers: Annotated[int | None, typer.Option(help="Worker processes (default: all cores).")] = None,
     executor: Annotated[str, typer.Option("--executor", help=EXECUTOR_HELP)] = "local",
     json_out: Annotated[Path | None, typer.Option("--json", help="Also write the results JSON here.")] = None,
@@ -170,14 +178,16 @@ def sketch(
     """The sketch paper's experiment: 4 sketches x sequential paths x trials, `sketch` beside `metric`."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from toponav.eval.sketch_bench import SKETCHES, bench_worlds, run_sketch_bench
+    from toponav.eval.sketch_bench import QUICK_WORLD, SKETCHES, bench_worlds, run_sketch_bench
 
     check_output_dir(out, "--out")
     check_output_file(json_out, "--json")
     ex = parse_executor(executor, workers)
     names = [w.strip() for w in worlds.split(",") if w.strip()] if worlds else None
-    meths = [m.strip() for m in methods.split(",") if m.strip()]
-    n_trials, n_paths = (2, 2) if quick else (trials, None)
+    meths = [m.strip() for m in (methods or ("sketch" if quick else "sketch,metric")).split(",") if m.strip()]
+    n_trials, n_paths = (1, 1) if quick else (trials, None)
+    if quick and names is None:
+        names = [QUICK_WORLD]
     avail, _ = bench_worlds(data, out)
     chosen = [w for w in avail if names is None or w.name in names]
     total = sum(len(w.route[:-1][: n_paths or None]) for w in chosen) * len(SKETCHES) * len(meths) * n_trials

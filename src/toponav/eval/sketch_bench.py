@@ -194,6 +194,10 @@ class PathRun:
     scale_errors: list[float] = field(default_factory=list)
 
 
+QUICK_WORLD = "office-loop"
+"""The world ``toponav bench sketch --quick`` runs (unless ``--worlds`` names others)."""
+
+
 def _world_path(planner: GridPlanner, a, b) -> np.ndarray:
     try:
         return planner.plan(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
