@@ -30,6 +30,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from toponav.cli.outputs import check_output_dir, check_output_file, check_seed
+from toponav.core.errors import ConfigError
 from toponav.cli.sweep_cmd import EXECUTOR_HELP
 from toponav.eval.executors import parse_executor
 
@@ -161,6 +162,7 @@ def sketch(
     ] = Path("../shared/data"),
     worlds: Annotated[str | None, typer.Option(help="Comma-separated worlds (office-loop, willow-garage).")] = None,
     trials: Annotated[int, typer.Option(help="Trials per path, sketch and method.")] = 10,
+    paths: Annotated[int | None, typer.Option(help="Only the first N paths of each world's route.")] = None,
     quick: Annotated[
         bool,
         typer.Option(
@@ -185,7 +187,9 @@ def sketch(
     ex = parse_executor(executor, workers)
     names = [w.strip() for w in worlds.split(",") if w.strip()] if worlds else None
     meths = [m.strip() for m in (methods or ("sketch" if quick else "sketch,metric")).split(",") if m.strip()]
-    n_trials, n_paths = (1, 1) if quick else (trials, None)
+    if paths is not None and paths < 1:
+        raise ConfigError(f"--paths: expected >= 1, got {paths}")
+    n_trials, n_paths = (1, 1) if quick else (trials, paths)
     if quick and names is None:
         names = [QUICK_WORLD]
     avail, _ = bench_worlds(data, out)
@@ -402,7 +406,7 @@ def realmaps(
     ] = "good,fair,poor",
     quick: Annotated[
         bool,
-        typer.Option("--quick", help="Smoke size: 4 small maps, 2 tours of 3 goals (unless --maps/--trials/--goals)."),
+        typer.Option("--quick", help="Smoke size: 3 small maps, 2 tours of 2 goals (unless --maps/--trials/--goals)."),
     ] = False,
     workers: Annotated[int | None, typer.Option("--workers", help="Worker processes (default: all cores).")] = None,
     executor: Annotated[str, typer.Option("--executor", help=EXECUTOR_HELP)] = "local",

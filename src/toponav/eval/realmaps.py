@@ -93,9 +93,9 @@ SCALE_ERROR = (0.005, 0.02)
 """``topometric`` worlds are ``1 +- s`` times the plan, ``s`` uniform in this range."""
 CACHE_VERSION = 2
 
-QUICK_MAPS = ("hbrs-c069", "aws-small-house", "houseexpo-0000", "stage-autolab")
+QUICK_MAPS = ("hbrs-c069", "aws-small-house", "houseexpo-0000")
 QUICK_TRIALS = 2
-QUICK_GOALS = 3
+QUICK_GOALS = 2
 
 
 # -- the map catalogue ------------------------------------------------------------------------
