@@ -30,8 +30,8 @@ from rich.markup import escape
 from rich.table import Table
 
 from toponav.cli.outputs import check_output_dir, check_output_file, check_seed
-from toponav.core.errors import ConfigError
 from toponav.cli.sweep_cmd import EXECUTOR_HELP
+from toponav.core.errors import ConfigError
 from toponav.eval.executors import parse_executor
 
 bench_app = typer.Typer(
@@ -285,9 +285,19 @@ def floorplan(
     ] = None,
     trials: Annotated[int, typer.Option("--trials", help="Trials per route and method.")] = 10,
     quick: Annotated[
-        bool, typer.Option("--quick", help="Smoke size: 1 trial of the first route's first 2 legs per world.")
+        bool,
+        typer.Option(
+            "--quick",
+            help="Smoke size: 1 trial of the first 2 legs of office-loop's first route, method topometric "
+            "(unless --worlds / --methods).",
+        ),
     ] = False,
-    methods: Annotated[str, typer.Option("--methods", help="Comma-separated methods.")] = "topometric,metric",
+    methods: Annotated[
+        str | None,
+        typer.Option(
+            "--methods", help="Comma-separated methods [default: topometric,metric; topometric with --quick]."
+        ),
+    ] = None,
     people: Annotated[int | None, typer.Option("--people", help="People per world (default: the world's own).")] = None,
     workers: Annotated[int | None, typer.Option("--workers", help="Worker processes (default: all cores).")] = None,
     executor: Annotated[str, typer.Option("--executor", help=EXECUTOR_HELP)] = "local",
@@ -301,12 +311,23 @@ def floorplan(
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from toponav.core.fileio import atomic_write_text
-    from toponav.eval.floorplan_bench import DEFAULT_WORLDS, WORLDS, BenchConfig, run_bench, write_figures
+    from toponav.eval.floorplan_bench import (
+        DEFAULT_WORLDS,
+        QUICK_WORLD,
+        WORLDS,
+        BenchConfig,
+        run_bench,
+        write_figures,
+    )
 
     check_seed(seed)
     check_output_dir(out, "--out")
     check_output_file(json_out, "--json")
     names = tuple(w.strip() for w in worlds.split(",") if w.strip()) if worlds else DEFAULT_WORLDS
+    if quick and not worlds:
+        names = (QUICK_WORLD,)
+    if methods is None:
+        methods = "topometric" if quick else "topometric,metric"
     routes = None
     if quick:
         routes = {w: dict(list(WORLDS[w].routes.items())[:1]) for w in names if w in WORLDS}

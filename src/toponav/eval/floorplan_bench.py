@@ -66,6 +66,8 @@ from toponav.topology.graph import TopoMap
 FORMAT = "toponav.bench.floorplan"
 METHODS = ("topometric", "metric")
 DEFAULT_WORLDS = ("hospital-section", "office-loop", "office-comb", "office-open")
+QUICK_WORLD = "office-loop"
+"""The world ``toponav bench floorplan --quick`` runs (unless ``--worlds`` names others)."""
 ROBOT_RADIUS = 0.25
 
 
