@@ -3,7 +3,7 @@
     python benchmarks/sweep_executors.py [--trials 10] [--json OUT]
 
 The grid is ``success_radius = 0.5, 0.8, 1.0`` x ``robot.lidar.beams = 180, 360`` on the bundled
-office-loop world, one task per trial (lobby -> meeting-b, about 10 m), ``--trials`` seeds per
+office-loop world, one task per trial (lobby -> storage-1, about 6 m), ``--trials`` seeds per
 variant. The Ray cluster (``ray.cluster_utils.Cluster``) is a head node without CPUs and two
 worker nodes of one CPU each, all on loopback; it needs the ``cluster`` extra. Prints both
 tables, whether their variants are identical byte for byte, and both wall times.
@@ -37,8 +37,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         path = export_world("office-loop", Path(d))
         doc = yaml.safe_load(path.read_text())
-        doc.update(start={"place": "lobby", "theta": 0.0}, tasks=["meeting-b"], method="metric",
-                   limits={"time_per_task_s": 120})  # fmt: skip
+        doc.update(start={"place": "lobby", "theta": 0.0}, tasks=["storage-1"], method="metric",
+                   limits={"time_per_task_s": 60})  # fmt: skip
         path.write_text(yaml.safe_dump(doc))
         axes = [parse_set(s) for s in GRID]
         t0 = time.perf_counter()
