@@ -5,7 +5,7 @@
 The grid is ``success_radius = 0.5, 0.8, 1.0`` x ``robot.lidar.beams = 180, 360`` on the bundled
 office-loop world, one task per trial (lobby -> storage-1, about 6 m), ``--trials`` seeds per
 variant. The Ray cluster (``ray.cluster_utils.Cluster``) is a head node without CPUs and two
-worker nodes of one CPU each, all on loopback; it needs the ``cluster`` extra. Prints both
+worker nodes of one CPU each, all on this machine; it needs the ``cluster`` extra. Prints both
 tables, whether their variants are identical byte for byte, and both wall times.
 """
 
