@@ -19,8 +19,9 @@ of rows, each search against the same search:
 
 The timed query returns the path; summing a peer's path cost is done after
 the timing. Every path cost, toponav's A* and Dijkstra included, is checked
-against toponav's Dijkstra. The slow peers run on the first
-``networkx_max_pairs_large`` pairs only at 10^6 nodes (the note says so).
+against toponav's Dijkstra. The slow peers (every A*, networkx's Dijkstra)
+run on the first ``networkx_max_pairs_large`` pairs only at 10^6 nodes, and
+their rows give toponav's median over the same pairs.
 Building toponav's CSR graph from the edge arrays is reported beside
 rustworkx's graph construction from the same edge list.
 """
@@ -49,8 +50,8 @@ GOAL_1M_MS = 50.0
 PEERS = ("networkx", "igraph", "rustworkx")
 
 
-def _median_query(fn, pairs) -> tuple[float, list]:
-    """Median wall time [s] of ``fn(a, b)`` over ``pairs`` and what each call returned."""
+def _median_query(fn, pairs) -> tuple[float, list, list[float]]:
+    """Median wall time [s] of ``fn(a, b)`` over ``pairs``, what each call returned, each call's time."""
     times = []
     outs = []
     for a, b in pairs:
@@ -58,7 +59,7 @@ def _median_query(fn, pairs) -> tuple[float, list]:
         r = fn(int(a), int(b))
         times.append(time.perf_counter() - t0)
         outs.append(r)
-    return float(np.median(times)), outs
+    return float(np.median(times)), outs, times
 
 
 def _node_path_cost(w: dict, nodes) -> float:
@@ -151,7 +152,7 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
                 queries[name] = None
                 notes[name] = peer_failed(exc)
         for algo, words in (("astar", "A*"), ("dijkstra", "Dijkstra")):
-            t_ours, c_ours = ours[algo]
+            t_ours, c_ours, each = ours[algo]
             ms = t_ours * 1e3
             bench = f"route query {words}, road grid {n} nodes ({label}), median of {len(pairs)} pairs"
             for name in PEERS:
@@ -173,7 +174,7 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
                 query, cost_of = q[algo]
                 try:
                     query(int(pairs[0, 0]), int(pairs[0, 1]))
-                    t_p, paths = _median_query(query, pairs[:k])
+                    t_p, paths, _ = _median_query(query, pairs[:k])
                     c_p = [cost_of(p) for p in paths]
                 except Exception as exc:
                     out.append(
@@ -183,11 +184,15 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
                     continue
                 same = same_ours and all(abs(a - b) <= 1e-9 * max(1.0, b) for a, b in zip(c_p, ref[:k]))
                 note = "same path costs (toponav A*, Dijkstra and the peer)" if same else "PATH COSTS DIFFER"
+                ms_k, bench_k = ms, bench
                 if k < len(pairs):
-                    note += f"; {name} timed on the first {k} pairs only (toponav's median over all {len(pairs)})"
+                    # Both sides over the same pairs: toponav's median over the first k too.
+                    ms_k = float(np.median(each[:k])) * 1e3
+                    bench_k = f"route query {words}, road grid {n} nodes ({label}), median of the first {k} pairs"
+                    note += f"; {name} too slow for all {len(pairs)} pairs"
                 out.append(
-                    compare(bench, "ms", ms, peer_name, t_p * 1e3, higher_is_better=False, min_speedup=1.0, goal=goal,
-                            note=note, also=same)
+                    compare(bench_k, "ms", ms_k, peer_name, t_p * 1e3, higher_is_better=False, min_speedup=1.0,
+                            goal=goal, note=note, also=same)
                 )  # fmt: skip
         if n >= 1_000_000:
             ms = ours["astar"][0] * 1e3
