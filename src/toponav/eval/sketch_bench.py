@@ -194,6 +194,10 @@ class PathRun:
     scale_errors: list[float] = field(default_factory=list)
 
 
+QUICK_WORLD = "office-loop"
+"""The world ``toponav bench sketch --quick`` runs (unless ``--worlds`` names others)."""
+
+
 def _world_path(planner: GridPlanner, a, b) -> np.ndarray:
     try:
         return planner.plan(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
@@ -208,7 +212,7 @@ def _heading(path: np.ndarray, ahead: float = 1.0) -> float:
     return float(math.atan2(p[1] - path[0, 1], p[0] - path[0, 0]))
 
 
-def _true_scales(sketch: Sketch, xy: np.ndarray, phi: float) -> np.ndarray:
+def true_scales(sketch: Sketch, xy: np.ndarray, phi: float) -> np.ndarray:
     """True local scales ``(N, 2)`` at world points ``xy`` along the axes a navigator with direction ``phi`` uses.
 
     The navigator's scale axes follow the sketch's detected dominant direction; when that is a quarter turn
@@ -229,7 +233,7 @@ def _scale_errors(
     if not keep.any():
         return []
     est = np.stack([traces["scale_a"], traces["scale_b"]], axis=-1)[keep]
-    true = _true_scales(sketch, truth[keep, :2], phi)
+    true = true_scales(sketch, truth[keep, :2], phi)
     ok = np.all(np.isfinite(est), axis=1)
     return (np.abs(est[ok] / true[ok] - 1.0)).ravel().tolist()
 
@@ -244,6 +248,7 @@ def run_sketch_bench(
     trials: int = 10,
     paths: int | None = None,
     workers: int | None = None,
+    executor=None,
     figures: bool = True,
     params: dict[str, dict[str, Any]] | None = None,
     progress: Callable[[str, int], None] | None = None,
@@ -256,6 +261,8 @@ def run_sketch_bench(
         Names to run (default: all available).
     paths
         Use only the first ``paths`` paths of each route (smoke runs).
+    executor
+        Where the trials run (:mod:`toponav.eval.executors`); None: local worker processes.
     params
         Method name -> parameters overriding its defaults (as a scenario's ``params``).
     progress
@@ -327,7 +334,7 @@ def run_sketch_bench(
                         params=dict((params or {}).get(method, {})),
                     )
                     sc = scenario_from_model(ScenarioModel.model_validate(d), base)
-                    res = run_scenario(sc, workers=workers)
+                    res = run_scenario(sc, workers=workers, executor=executor)
                     run = PathRun(bw.name, spec.label, method, a, b, length, res)
                     try:
                         ref = plan_sketch.plan(np.array(start_s[:2]), np.array(doc["places"][b]["prior"]))
@@ -390,7 +397,7 @@ def _figures(
             n, dt = len(tr.truth), r.result.scenario.dt
             seg_t.append(t0 + dt * np.arange(n))
             seg_est.append(np.stack([tr.traces["scale_a"], tr.traces["scale_b"]], axis=-1))
-            seg_true.append(_true_scales(sk, tr.truth[:, :2], phi))
+            seg_true.append(true_scales(sk, tr.truth[:, :2], phi))
             t0 += dt * n
         if seg_t:
             true = np.vstack(seg_true)
