@@ -49,3 +49,7 @@ class LocalizationLost(ToponavError):
 
 class OutputError(ToponavError):
     """An output path cannot be written: its folder is missing or read-only, or it names a folder."""
+
+
+class TeachRunError(MapFormatError):
+    """A teach run (a folder, a bag or the arrays of one) is malformed: names what and where."""
