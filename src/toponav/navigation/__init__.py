@@ -14,6 +14,7 @@ from toponav.navigation.base import (
     register_navigator,
 )
 from toponav.navigation.metric import MetricConfig, MetricNavigator
+from toponav.navigation.place_graph import PlaceGraphConfig, PlaceGraphNavigator
 from toponav.navigation.sketch import SketchConfig, SketchNavigator
 from toponav.navigation.topometric import TopometricConfig, TopometricNavigator
 
@@ -23,6 +24,8 @@ __all__ = [
     "MetricConfig",
     "MetricNavigator",
     "Navigator",
+    "PlaceGraphConfig",
+    "PlaceGraphNavigator",
     "Prior",
     "SketchConfig",
     "SketchNavigator",

@@ -229,6 +229,28 @@ class Matches:
         return self.a.xy[self.ia], self.b.xy[self.ib]
 
 
+def _knn_l2(q: np.ndarray, t: np.ndarray):
+    """Best and second-best L2 neighbours of every row of ``q`` in ``t``, and every ``t`` row's best in ``q``.
+
+    One matrix product instead of two brute-force passes (float32 descriptors, exact to rounding).
+    """
+    q = np.ascontiguousarray(q, dtype=np.float32)
+    t = np.ascontiguousarray(t, dtype=np.float32)
+    d2 = np.einsum("ij,ij->i", q, q)[:, None] + np.einsum("ij,ij->i", t, t)[None, :] - 2.0 * (q @ t.T)
+    np.maximum(d2, 0.0, out=d2)
+    rows = np.arange(len(q))
+    best = np.argmin(d2, axis=1)
+    d1 = d2[rows, best].astype(np.float64)
+    if d2.shape[1] >= 2:
+        d2[rows, best] = np.inf
+        second = d2.min(axis=1).astype(np.float64)
+        d2[rows, best] = d1
+    else:
+        second = np.full(len(q), np.inf)
+    back = np.argmin(d2, axis=0)
+    return best.astype(np.int64), np.sqrt(d1), np.sqrt(second), back.astype(np.int64)
+
+
 def _knn(q: np.ndarray, t: np.ndarray, binary: bool):
     norm = cv2.NORM_HAMMING if binary else cv2.NORM_L2
     bf = cv2.BFMatcher(norm, crossCheck=False)
@@ -271,10 +293,15 @@ def match(a: Features, b: Features, *, ratio: float = 0.8, mutual: bool = True) 
     empty = np.zeros(0, dtype=np.int64)
     if len(a) == 0 or len(b) == 0:
         return Matches(empty, empty, np.zeros(0), a, b)
-    best, d1, d2 = _knn(a.descriptors, b.descriptors, a.binary)
+    back = None
+    if a.binary:
+        best, d1, d2 = _knn(a.descriptors, b.descriptors, True)
+    else:
+        best, d1, d2, back = _knn_l2(a.descriptors, b.descriptors)
     ok = (best >= 0) & ((d1 < ratio * d2) | ~np.isfinite(d2))
     if mutual:
-        back, _, _ = _knn(b.descriptors, a.descriptors, a.binary)
+        if back is None:
+            back, _, _ = _knn(b.descriptors, a.descriptors, a.binary)
         idx = np.arange(len(a))
         ok &= back[np.where(best >= 0, best, 0)] == idx
     ia = np.flatnonzero(ok)
