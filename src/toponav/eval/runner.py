@@ -21,7 +21,7 @@ import numpy as np
 from toponav.core.rng import spawn_rngs
 from toponav.core.se2 import distance
 from toponav.core.types import NavState
-from toponav.eval.metrics import summarize
+from toponav.eval.metrics import summarize, teach_figures
 from toponav.eval.scenario import Scenario
 from toponav.localization.log_relocalize import found_index
 from toponav.navigation import make_navigator
@@ -110,7 +110,8 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
     """
     world = world if world is not None else World(scenario.world)
     sim_rng, nav_rng = spawn_rngs(seed, 2)
-    sim = Simulator(world, scenario.robot, scenario.start_world, sim_rng, dt=scenario.dt, people=scenario.people)
+    sim = Simulator(world, scenario.robot, scenario.start_world, sim_rng, dt=scenario.dt, people=scenario.people,
+                    image_every=scenario.image_every, camera_blackout=scenario.camera_blackout)  # fmt: skip
     nav = make_navigator(scenario.method, scenario.robot, scenario.params, nav_rng)
 
     truth: list[np.ndarray] = []
@@ -138,6 +139,7 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
         else:
             nav.set_goal(goal)
         t0 = sim.t
+        k_task = len(truth)
         start_xy = sim.truth[:2].copy()
         travelled0 = sim.distance_travelled
         coll0 = sim.collision_count
@@ -204,6 +206,9 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
         if loc_err:
             rec["localization_error_mean_m"] = float(np.mean(loc_err))
             rec["localization_error_max_m"] = float(np.max(loc_err))
+        if scenario.teach_runs:
+            rec["teach"] = teach_figures(scenario.teach_runs, np.array(truth[k_task:]), {
+                k: np.array(v[k_task:]) for k, v in traces.items()})  # fmt: skip
         figs = nav.figures()
         if figs:
             rec["method"] = {k: float(v) for k, v in sorted(figs.items())}
@@ -310,7 +315,8 @@ def warm_up(scenario: Scenario) -> None:
     """Run a few closed-loop steps of the scenario's first trial, discarding the result."""
     world = World(scenario.world)
     sim_rng, nav_rng = spawn_rngs(0, 2)
-    sim = Simulator(world, scenario.robot, scenario.start_world, sim_rng, dt=scenario.dt, people=scenario.people)
+    sim = Simulator(world, scenario.robot, scenario.start_world, sim_rng, dt=scenario.dt, people=scenario.people,
+                    image_every=scenario.image_every, camera_blackout=scenario.camera_blackout)  # fmt: skip
     nav = make_navigator(scenario.method, scenario.robot, scenario.params, nav_rng)
     nav.reset(scenario.prior, scenario.start_hint, scenario.goal(scenario.tasks[0]))
     for _ in range(3):

@@ -74,9 +74,11 @@ class CameraModel(_Model):
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     texture_seed: int = 0
     lighting: LightingModel = LightingModel()
+    every: int = Field(1, ge=1)
+    """An image every this many simulation steps."""
 
     def spec(self) -> CameraSpec:
-        d = self.model_dump(exclude={"offset", "lighting"})
+        d = self.model_dump(exclude={"offset", "lighting", "every"})
         return CameraSpec(**d, T_base_camera=tuple(self.offset), lighting=self.lighting.spec())
 
 
@@ -140,11 +142,19 @@ class PriorModel(_Model):
     kind: Literal["floorplan", "sketch", "grid", "teach"]
     map: str | None = None
     topomap: str | None = None
+    run: str | None = None
+    """Teach prior: a teach-run folder (``toponav teach``)."""
+    route: list[str] | None = None
+    """Teach prior built on the fly: the places the simulated teacher drives through, in order."""
+    lighting: str | LightingModel | None = None
+    """Light of the on-the-fly teach run: a preset name (nominal, daylight, dim) or a lighting mapping."""
+    seed: int = Field(0, ge=0)
+    """Seed of the on-the-fly teach run."""
 
 
 class PlaceModel(_Model):
-    prior: tuple[float, float]
-    world: tuple[float, float]
+    prior: tuple[float, float] | None = None
+    world: tuple[float, float] | None = None
 
 
 class StartModel(_Model):
@@ -180,8 +190,14 @@ class KidnapModel(_Model):
     to: str | tuple[float, float, float]
 
 
+class BlackoutModel(_Model):
+    at_s: float = Field(ge=0)
+    duration_s: float = Field(gt=0)
+
+
 class FaultsModel(_Model):
     kidnap: KidnapModel | None = None
+    camera_blackout: BlackoutModel | None = None
 
 
 class ScenarioModel(_Model):
@@ -270,6 +286,12 @@ class Scenario:
     task_time_limits: tuple[float, ...] = ()
     kidnap: tuple[float, np.ndarray] | None = None
     """``(at_s, T_world_base)``: when [s] and where the robot is carried, unseen by its odometry."""
+    image_every: int = 1
+    """A camera image every this many steps (``robot.camera.every``)."""
+    camera_blackout: tuple[float, float] | None = None
+    """``(from_s, to_s)``: the camera's frames are black in this interval of simulated time."""
+    teach_runs: tuple = ()
+    """A teach prior's runs (:class:`~toponav.core.teach.TeachRun`), also in ``prior.extras["teach_runs"]``."""
 
     def goal(self, task: str) -> Goal:
         """The navigator's view of a task: the place's prior-frame position."""
@@ -429,9 +451,24 @@ def scenario_from_model(
     elif model.prior.kind in ("floorplan", "sketch", "grid"):
         raise ScenarioError(f"{path}: prior.map: required for prior kind {model.prior.kind!r}")
 
+    teach_runs: tuple = ()
+    if model.prior.kind == "teach":
+        from toponav.eval.teach_prior import teach_places, teach_runs_for
+
+        if model.method in NAVIGATORS:  # the method must take a teach prior before one is driven
+            _check_method(model.method, model.params, "teach", path)
+        teach_runs = teach_runs_for(model, path, world)
+        place_xy = teach_places(model, path, teach_runs)
+    else:
+        place_xy = {}
+        for name, pm in model.places.items():
+            for frame_name in ("prior", "world"):
+                if getattr(pm, frame_name) is None:
+                    raise ScenarioError(f"{path}: places.{name}.{frame_name}: required field is missing")
+            place_xy[name] = (pm.prior, pm.world)
     places: dict[str, Place] = {}
-    for name, pm in model.places.items():
-        places[name] = Place(name, np.array(pm.prior, dtype=np.float64), np.array(pm.world, dtype=np.float64))
+    for name, (prior_xy, world_xy) in place_xy.items():
+        places[name] = Place(name, np.array(prior_xy, dtype=np.float64), np.array(world_xy, dtype=np.float64))
         if check_places:
             _check_on_free(world, places[name].world, f"places.{name}.world", path)
 
@@ -474,6 +511,8 @@ def scenario_from_model(
         raise ScenarioError(f"{path}: robot: {err}") from None
 
     extras: dict[str, Any] = dict(model.prior.model_extra or {})
+    if teach_runs:
+        extras["teach_runs"] = list(teach_runs)
     if model.prior.topomap is not None:
         extras["topomap_path"] = _resolve(base, model.prior.topomap)
     prior = Prior(
@@ -519,6 +558,13 @@ def scenario_from_model(
         people=model.world.people.config() if model.world.people and model.world.people.count > 0 else None,
         task_time_limits=tuple(float(t) for t in per_task) if per_task is not None else (),
         kidnap=kidnap,
+        image_every=model.robot.camera.every if model.robot.camera is not None else 1,
+        camera_blackout=(
+            None
+            if model.faults.camera_blackout is None
+            else (model.faults.camera_blackout.at_s, model.faults.camera_blackout.at_s + model.faults.camera_blackout.duration_s)
+        ),
+        teach_runs=teach_runs,
     )
 
 

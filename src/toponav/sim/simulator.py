@@ -48,6 +48,8 @@ class Simulator:
         Likewise for camera images (when the robot has a camera).
     people
         People walking in the world; None or a count of 0: nobody.
+    camera_blackout
+        ``(from_s, to_s)``: images taken in this interval of simulated time are black (a fault).
 
     Raises
     ------
@@ -65,6 +67,7 @@ class Simulator:
         scan_every: int = 1,
         image_every: int = 1,
         people: PeopleConfig | None = None,
+        camera_blackout: tuple[float, float] | None = None,
     ) -> None:
         if not dt > 0.0:
             raise ConfigError(f"simulator dt must be positive, got {dt!r}")
@@ -91,6 +94,7 @@ class Simulator:
         self.odometry.reset(self.robot.xyt)
         self.lidar = LidarSim(robot_spec.lidar, world, lidar_rng, crowd=self.crowd)
         self.image_every = int(image_every)
+        self.camera_blackout = None if camera_blackout is None else (float(camera_blackout[0]), float(camera_blackout[1]))
         self.camera: CameraSim | None = None
         if robot_spec.camera is not None:
             self.camera = CameraSim(robot_spec.camera, world, camera_rng)
@@ -159,7 +163,11 @@ class Simulator:
             scan = self.lidar.scan(self.robot.xyt) if self._k % self.scan_every == 0 else None
             image = None
             if self.camera is not None and self._k % self.image_every == 0:
-                image = self.camera.render(self.robot.xyt)
+                bo = self.camera_blackout
+                if bo is not None and bo[0] <= self.t < bo[1]:
+                    image = np.zeros(self.camera.shape, dtype=np.uint8)
+                else:
+                    image = self.camera.render(self.robot.xyt)
             self._obs = Observation(t=self.t, odom=self.odometry.pose, scan=scan, image=image)
         return self._obs
 
