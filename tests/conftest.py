@@ -58,3 +58,35 @@ trials: 2
 limits: {time_per_task_s: 120}
 success_radius: 0.5
 """
+
+
+# -- teach runs (the visual methods) -------------------------------------------------------
+TEACH_PLACES = {"door": np.array([1.5, 3.0]), "desk": np.array([8.0, 3.0]), "shelf": np.array([8.0, 6.5])}
+
+
+@pytest.fixture(scope="session")
+def teach_world():
+    """The box world as a simulator world."""
+    from toponav.sim.world import World
+
+    return World(box_world())
+
+
+@pytest.fixture(scope="session")
+def short_teach_run(teach_world):
+    """A simulated teach run door -> desk -> shelf in the box world (about 12 m, 170 frames)."""
+    from toponav.core.types import CameraSpec, RobotSpec
+    from toponav.sim.teacher import teach
+
+    robot = RobotSpec(camera=CameraSpec())
+    return teach(teach_world, robot, TEACH_PLACES, ["door", "desk", "shelf"], np.random.default_rng(3))
+
+
+@pytest.fixture(scope="session")
+def tiny_teach_run(short_teach_run):
+    """The first 12 frames of :func:`short_teach_run`, named ``door`` and ``hall`` at its ends (fast I/O tests)."""
+    from toponav.core.teach import PLACE, TeachEvent, TeachRun
+
+    r, n = short_teach_run, 12
+    return TeachRun(t=r.t[:n], odom=r.odom[:n], images=r.images[:n], truth=r.truth[:n], camera=r.camera, meta=r.meta,
+                    events=(TeachEvent(0, float(r.t[0]), PLACE, "door"), TeachEvent(n - 1, float(r.t[n - 1]), PLACE, "hall")))

@@ -81,10 +81,11 @@ def _add_subcommands() -> None:
     app.add_typer(sketch_app, name="sketch")
     app.add_typer(vision_app, name="vision")
 
-    from toponav.cli.teach_cmd import teach_cmd, teach_import_cmd
+    from toponav.cli.teach_cmd import bench_teach_cmd, teach_cmd, teach_import_cmd
 
     app.command("teach")(teach_cmd)
     app.command("teach-import")(teach_import_cmd)
+    bench_app.command("teach")(bench_teach_cmd)
 
 
 _add_subcommands()

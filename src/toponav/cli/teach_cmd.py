@@ -106,3 +106,77 @@ def teach_import_cmd(
         console.print(f"[yellow]warning[/]: only {len(run.place_names())} place name(s) in the bag; a place graph needs two")
     save_teach_run(run, out)
     console.print(_summary(run, out))
+
+
+def teach_bench_table(doc: dict) -> Table:
+    table = Table(title=f"bench teach · {doc['world']} · {doc['trials']} trials per mission")
+    for col in ("method", "condition", "missions", "success", "max dev. p90 [m]", "segments <= 25 cm", "collisions",
+                "LOST", "recovered"):  # fmt: skip
+        table.add_column(escape(col), justify="left" if col in ("method", "condition") else "right")
+    for r in doc["results"]:
+        p90 = "-" if r["max_deviation_m_p90"] is None else f"{r['max_deviation_m_p90']:.2f}"
+        within = "-" if r["segments_within_25cm"] is None else f"{100 * r['segments_within_25cm']:.0f} %"
+        table.add_row(r["method"], r["condition"], str(r["missions"]), f"{100 * r['success_rate']:.0f} %", p90,
+                      within, str(r["collisions"]), str(r["lost_events"]), str(r["recoveries"]))  # fmt: skip
+    return table
+
+
+def bench_teach_cmd(
+    trials: Annotated[int, typer.Option(help="Trials (seeds) per mission, method and condition.")] = 10,
+    pairs: Annotated[str, typer.Option(help="Named pairs sampled besides the paper's 3 missions, or 'all'.")] = "6",
+    methods: Annotated[str, typer.Option(help="Comma-separated methods: place-graph, metric.")] = "place-graph,metric",
+    conditions: Annotated[
+        str, typer.Option(help="Comma-separated: same-light, daylight, offset-start, people.")
+    ] = "same-light,daylight,offset-start,people",
+    workers: Annotated[int | None, typer.Option(help="Worker processes (default: all cores).")] = None,
+    out: Annotated[Path, typer.Option("--out", help="Folder for the world, teach run, figures and JSON.")] = Path(
+        "toponav-bench-teach"
+    ),
+    json_out: Annotated[Path | None, typer.Option("--json", help="Also write the results JSON here.")] = None,
+    quick: Annotated[bool, typer.Option("--quick", help="Smoke size: 1 trial of the paper's 3 missions.")] = False,
+) -> None:
+    """The visual path-control paper's experiment: teach a tour at night, repeat missions under four conditions."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from toponav.cli.outputs import check_output_file
+    from toponav.core.fileio import atomic_write_text
+    from toponav.eval.runner import default_workers
+    from toponav.eval.teach_bench import CONDITIONS, METHODS, missions, run_bench
+    from toponav.navigation import NAVIGATORS
+
+    check_output_dir(out, "--out")
+    check_output_file(json_out, "--json")
+    ms = tuple(m.strip() for m in methods.split(",") if m.strip())
+    cs = tuple(c.strip() for c in conditions.split(",") if c.strip())
+    for m in ms:
+        if m not in METHODS or m not in NAVIGATORS:
+            raise ToponavError(f"--methods: unknown method {m!r}; expected {', '.join(METHODS)}")
+    for c in cs:
+        if c not in CONDITIONS:
+            raise ToponavError(f"--conditions: unknown condition {c!r}; expected {', '.join(CONDITIONS)}")
+    if trials < 1:
+        raise ToponavError(f"--trials: expected >= 1, got {trials}")
+    if pairs != "all" and not (pairs.isdigit()):
+        raise ToponavError(f"--pairs: expected a number >= 0 or 'all', got {pairs!r}")
+    n_pairs: int | str = "all" if pairs == "all" else int(pairs)
+    if quick:
+        trials, n_pairs = 1, 0
+    if workers is not None and workers < 1:
+        raise ToponavError(f"--workers: expected >= 1, got {workers}")
+    total = len(ms) * len(cs) * len(missions(n_pairs)) * trials
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  console=console) as progress:  # fmt: skip
+        bar = progress.add_task("bench teach", total=total)
+        doc = run_bench(out, trials=trials, pairs=n_pairs, methods=ms, conditions=cs,
+                        workers=workers or default_workers(), progress=lambda s: progress.console.print(s),
+                        on_record=lambda r: progress.advance(bar))  # fmt: skip
+    from toponav.viz.teach import plot_teach_bench
+
+    figs = plot_teach_bench(doc, out)
+    console.print(teach_bench_table(doc))
+    if json_out is not None:
+        import json
+
+        atomic_write_text(json_out, json.dumps({k: doc[k] for k in doc if k != "trajectories"}, indent=1))
+        console.print(f"results: {escape(str(json_out))}")
+    console.print(f"figures: {', '.join(escape(str(f)) for f in figs)}")

@@ -32,6 +32,25 @@ from toponav.sim.world import World
 _TAUGHT: dict[tuple, TeachRun] = {}
 
 
+_LOADED: dict[tuple, TeachRun] = {}
+
+
+def load_cached(folder: Path) -> TeachRun:
+    """A teach-run folder, read once per process (while unchanged); only its features when it keeps them."""
+    index = folder / "teach.json"
+    try:
+        key = (str(folder.resolve()), index.stat().st_mtime_ns)
+    except OSError:
+        return load_teach_run(folder)  # raises the clear error
+    run = _LOADED.get(key)
+    if run is None:
+        run = load_teach_run(folder, images=not (folder / "features.npz").is_file())
+        if len(_LOADED) > 2:
+            _LOADED.clear()
+        _LOADED[key] = run
+    return run
+
+
 def lighting_of(value, where: str):
     """A :class:`~toponav.core.types.LightingSpec` from a preset name or a lighting model (None: None)."""
     if value is None:
@@ -52,7 +71,7 @@ def teach_runs_for(model, path: Path, world: OccupancyGrid) -> tuple[TeachRun, .
         folder = Path(pm.run).expanduser()
         folder = folder if folder.is_absolute() else path.parent / folder
         try:
-            return (load_teach_run(folder),)
+            return (load_cached(folder),)
         except TeachRunError as err:
             raise ScenarioError(f"{path}: prior.run: {err}") from None
     if model.robot.camera is None:

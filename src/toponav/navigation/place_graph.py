@@ -95,8 +95,8 @@ class PlaceGraphConfig:
     n_features: int = 500
     max_speed: float = 0.3
     max_angular_speed: float = 0.8
-    k_turn: float = 1.2
-    k_direction: float = 3.3
+    k_turn: float = 0.5
+    k_direction: float = 15.0
     lookahead: float = 0.6
     lookahead_turn: float = math.radians(25.0)
     rotate_first: float = math.radians(30.0)

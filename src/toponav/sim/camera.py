@@ -196,6 +196,47 @@ class CameraSim:
         return out
 
 
+    def draw_people(self, image: np.ndarray, T_world_base, positions, radius: float, height: float = 1.75) -> None:
+        """Paint people into ``image`` (in place): upright cylinders of ``radius`` and ``height`` [m].
+
+        ``positions`` ``(N, 2)`` [m] in the world frame; a person hides the walls
+        behind them, not those in front. Each person wears a shirt and trousers
+        of their own colours (from their index), shaded across the body so that
+        their outline has edges a feature detector finds.
+        """
+        pos = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
+        if len(pos) == 0:
+            return
+        pose = np.asarray(T_world_base, dtype=np.float64).reshape(3)
+        cam = compose(pose, self.T_base_camera) if np.any(self.T_base_camera != 0.0) else pose
+        wall, _, _ = self.columns(pose)
+        h, w = image.shape[:2]
+        cy, mh = float(self.model.cy), float(self.spec.mount_height)
+        rel = (self._bearing + np.pi) % (2 * np.pi) - np.pi
+        d_all = np.hypot(pos[:, 0] - cam[0], pos[:, 1] - cam[1])
+        for i in np.argsort(-d_all):  # far people first, near ones over them
+            d = float(d_all[i])
+            if d <= radius + 0.05:
+                continue
+            b = math.atan2(pos[i, 1] - cam[1], pos[i, 0] - cam[0]) - cam[2]
+            hw = math.asin(min(radius / d, 1.0))
+            off = (rel - b + np.pi) % (2 * np.pi) - np.pi
+            cols = np.flatnonzero((np.abs(off) <= hw) & (wall > d - radius))
+            if cols.size == 0:
+                continue
+            k = self._k[cols]
+            top = np.clip(np.round(cy - k * (height - mh) / d).astype(int), 0, h)
+            waist = np.clip(np.round(cy - k * (0.85 - mh) / d).astype(int), 0, h)
+            foot = np.clip(np.round(cy + k * mh / d).astype(int), 0, h)
+            hue = (int(i) * 0x9E3779B1) & 0xFFFFFF
+            shirt = np.array([hue & 255, (hue >> 8) & 255, (hue >> 16) & 255], dtype=np.float64) * 0.7 + 40
+            trousers = shirt[::-1] * 0.4
+            shade = 0.55 + 0.45 * np.cos(off[cols] / hw * (np.pi / 2))
+            for j, c in enumerate(cols):
+                image[top[j] : waist[j], c] = np.clip(shirt * shade[j], 0, 255).astype(np.uint8)
+                image[waist[j] : foot[j], c] = np.clip(trousers * shade[j], 0, 255).astype(np.uint8)
+
+
 def with_lighting(spec: CameraSpec, **changes) -> CameraSpec:
     """A copy of ``spec`` whose lighting has ``changes`` (fields of :class:`LightingSpec`)."""
     return replace(spec, lighting=replace(spec.lighting, **changes))

@@ -25,7 +25,7 @@ class Simulator:
     rendered by :class:`~toponav.sim.camera.CameraSim` (its camera model is
     :attr:`camera_model`). With ``people`` (a count above 0), people walk in
     the world (:class:`~toponav.sim.people.Crowd`): the lidar sees them, the
-    robot collides with them (the camera does not render them). Their stream
+    robot collides with them, the camera draws them. Their stream
     is spawned after the camera's, and only then, so a run without people
     draws exactly the numbers it drew before people existed.
 
@@ -168,6 +168,8 @@ class Simulator:
                     image = np.zeros(self.camera.shape, dtype=np.uint8)
                 else:
                     image = self.camera.render(self.robot.xyt)
+                    if self.crowd is not None:
+                        self.camera.draw_people(image, self.robot.xyt, self.crowd.positions, self.crowd.config.radius)
             self._obs = Observation(t=self.t, odom=self.odometry.pose, scan=scan, image=image)
         return self._obs
 

@@ -3,7 +3,8 @@
 The teacher may see the true pose (a person sees where the robot is): it
 plans each leg between consecutive route places with A* on the true world,
 bends the path by a small smooth lateral wobble where there is room, follows
-it with pure pursuit at a speed that changes every few seconds, turns on the
+it with pure pursuit (the path keeps off walls and through the middle of
+doors, as a person steers) at a speed that changes every few seconds, turns on the
 spot where a leg doubles back (the end of a room), and types a place's name
 at the frame where the robot passes closest to it, within ``name_within``
 (0.3 m). The camera records a frame every ``camera_every`` steps; the
@@ -22,7 +23,7 @@ from toponav.control.follower import PurePursuit, PurePursuitConfig, heading_err
 from toponav.core.errors import ConfigError, UnknownPlace
 from toponav.core.teach import PLACE, TeachEvent, TeachRun
 from toponav.core.types import CameraSpec, Command, LightingSpec, RobotSpec
-from toponav.planning.grid_search import GridPlanner
+from toponav.planning.grid_search import GridPlanner, GridPlannerConfig
 from toponav.sim.simulator import Simulator
 from toponav.sim.world import World
 
@@ -140,7 +141,9 @@ def teach(
             raise ConfigError(f"teach route: place {a!r} twice in a row")
     cam: CameraSpec = robot.camera if lighting is None else replace(robot.camera, lighting=lighting)
     robot = replace(robot, camera=cam)
-    planner = GridPlanner(world.grid, robot.radius)
+    # A person drives through the middle of a door and keeps off the walls: a wide, steep inflation.
+    planner = GridPlanner(world.grid, robot.radius,
+                          GridPlannerConfig(inflation_radius=robot.radius + 1.0, weight=20.0, cost_scaling=2.0))  # fmt: skip
     teacher_rng, sim_rng = rng.spawn(2)
     xy = [np.asarray(places[n], dtype=np.float64)[:2] for n in route]
     legs = [_wobbled(planner.plan(a, b), world, teacher_rng, cfg.wobble) for a, b in zip(xy[:-1], xy[1:])]
