@@ -88,5 +88,13 @@ def tiny_teach_run(short_teach_run):
     from toponav.core.teach import PLACE, TeachEvent, TeachRun
 
     r, n = short_teach_run, 12
-    return TeachRun(t=r.t[:n], odom=r.odom[:n], images=r.images[:n], truth=r.truth[:n], camera=r.camera, meta=r.meta,
-                    events=(TeachEvent(0, float(r.t[0]), PLACE, "door"), TeachEvent(n - 1, float(r.t[n - 1]), PLACE, "hall")))
+    events = (TeachEvent(0, float(r.t[0]), PLACE, "door"), TeachEvent(n - 1, float(r.t[n - 1]), PLACE, "hall"))
+    return TeachRun(
+        t=r.t[:n], odom=r.odom[:n], images=r.images[:n], truth=r.truth[:n], camera=r.camera, meta=r.meta, events=events
+    )
+
+
+@pytest.fixture(scope="session")
+def teach_places():
+    """The box world's named places (world frame)."""
+    return dict(TEACH_PLACES)

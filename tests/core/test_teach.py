@@ -9,9 +9,12 @@ from toponav.core.teach import PLACE, TeachEvent, TeachRun
 
 def _run(**kw):
     k = 6
-    args = dict(t=np.arange(k) * 0.2, odom=np.column_stack([np.arange(k) * 0.1, np.zeros(k), np.zeros(k)]),
-                images=[np.zeros((8, 16, 3), np.uint8)] * k,
-                events=(TeachEvent(0, 0.0, PLACE, "a"), TeachEvent(3, 0.6, PLACE, "b"), TeachEvent(5, 1.0, PLACE, "a")))
+    args = dict(
+        t=np.arange(k) * 0.2,
+        odom=np.column_stack([np.arange(k) * 0.1, np.zeros(k), np.zeros(k)]),
+        images=[np.zeros((8, 16, 3), np.uint8)] * k,
+        events=(TeachEvent(0, 0.0, PLACE, "a"), TeachEvent(3, 0.6, PLACE, "b"), TeachEvent(5, 1.0, PLACE, "a")),
+    )
     args.update(kw)
     return TeachRun(**args)
 

@@ -51,8 +51,9 @@ def test_lost_on_a_blacked_out_camera_then_recovers(teach_world, short_teach_run
 
 
 def test_a_camera_that_stays_black_fails_the_task(teach_world, short_teach_run):
-    nav, _, _, _, _ = drive(teach_world, short_teach_run, "door", "desk", blackout=(1.0, 1e9),
-                            params={"lost_timeout_s": 5.0})  # fmt: skip
+    nav, _, _, _, _ = drive(
+        teach_world, short_teach_run, "door", "desk", blackout=(1.0, 1e9), params={"lost_timeout_s": 5.0}
+    )
     assert nav.status.state is NavState.FAILED and nav.status.reason.startswith("lost")
 
 

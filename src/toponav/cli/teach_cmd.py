@@ -74,9 +74,16 @@ def teach_cmd(
     robot = sc.robot if sc.robot.camera is not None else _with_camera(sc.robot, CameraSpec())
     places = {n: p.world for n, p in sc.places.items()}
     with console.status(f"teaching {len(names)} places..."):
-        run = teach(World(sc.world), robot, places, names, make_rng(seed), lighting=LIGHTINGS[lighting],
-                    config=TeacherConfig(camera_every=camera_every),
-                    meta={"scenario": str(scenario), "lighting": lighting, "seed": seed})  # fmt: skip
+        run = teach(
+            World(sc.world),
+            robot,
+            places,
+            names,
+            make_rng(seed),
+            lighting=LIGHTINGS[lighting],
+            config=TeacherConfig(camera_every=camera_every),
+            meta={"scenario": str(scenario), "lighting": lighting, "seed": seed},
+        )
         save_teach_run(run, out)
     console.print(_summary(run, out))
 
@@ -100,24 +107,45 @@ def teach_import_cmd(
     from toponav.io.teach_run import save_teach_run
 
     check_output_dir(out, "--out")
-    run = read_teach_bag(bag, image_topic=image_topic, odom_topic=odom_topic, names_topic=names_topic,
-                         reference_topic=reference_topic)  # fmt: skip
+    run = read_teach_bag(
+        bag, image_topic=image_topic, odom_topic=odom_topic, names_topic=names_topic, reference_topic=reference_topic
+    )
     if len(run.place_names()) < 2:
-        console.print(f"[yellow]warning[/]: only {len(run.place_names())} place name(s) in the bag; a place graph needs two")
+        console.print(
+            f"[yellow]warning[/]: only {len(run.place_names())} place name(s) in the bag; a place graph needs two"
+        )
     save_teach_run(run, out)
     console.print(_summary(run, out))
 
 
 def teach_bench_table(doc: dict) -> Table:
     table = Table(title=f"bench teach · {doc['world']} · {doc['trials']} trials per mission")
-    for col in ("method", "condition", "missions", "success", "max dev. p90 [m]", "segments <= 25 cm", "collisions",
-                "LOST", "recovered"):  # fmt: skip
+    for col in (
+        "method",
+        "condition",
+        "missions",
+        "success",
+        "max dev. p90 [m]",
+        "segments <= 25 cm",
+        "collisions",
+        "LOST",
+        "recovered",
+    ):
         table.add_column(escape(col), justify="left" if col in ("method", "condition") else "right")
     for r in doc["results"]:
         p90 = "-" if r["max_deviation_m_p90"] is None else f"{r['max_deviation_m_p90']:.2f}"
         within = "-" if r["segments_within_25cm"] is None else f"{100 * r['segments_within_25cm']:.0f} %"
-        table.add_row(r["method"], r["condition"], str(r["missions"]), f"{100 * r['success_rate']:.0f} %", p90,
-                      within, str(r["collisions"]), str(r["lost_events"]), str(r["recoveries"]))  # fmt: skip
+        table.add_row(
+            r["method"],
+            r["condition"],
+            str(r["missions"]),
+            f"{100 * r['success_rate']:.0f} %",
+            p90,
+            within,
+            str(r["collisions"]),
+            str(r["lost_events"]),
+            str(r["recoveries"]),
+        )
     return table
 
 
@@ -164,12 +192,20 @@ def bench_teach_cmd(
     if workers is not None and workers < 1:
         raise ToponavError(f"--workers: expected >= 1, got {workers}")
     total = len(ms) * len(cs) * len(missions(n_pairs)) * trials
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  console=console) as progress:  # fmt: skip
+    with Progress(
+        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console
+    ) as progress:
         bar = progress.add_task("bench teach", total=total)
-        doc = run_bench(out, trials=trials, pairs=n_pairs, methods=ms, conditions=cs,
-                        workers=workers or default_workers(), progress=lambda s: progress.console.print(s),
-                        on_record=lambda r: progress.advance(bar))  # fmt: skip
+        doc = run_bench(
+            out,
+            trials=trials,
+            pairs=n_pairs,
+            methods=ms,
+            conditions=cs,
+            workers=workers or default_workers(),
+            progress=lambda s: progress.console.print(s),
+            on_record=lambda r: progress.advance(bar),
+        )
     from toponav.viz.teach import plot_teach_bench
 
     figs = plot_teach_bench(doc, out)

@@ -118,7 +118,9 @@ class TeachRun:
                 raise TeachRunError(f"teach run images must be (H, W, 3), got {shape}")
             for i, im in enumerate(self.images):
                 if np.shape(im) != shape or np.asarray(im).dtype != np.uint8:
-                    raise TeachRunError(f"teach run image {i}: expected uint8 {shape}, got {np.asarray(im).dtype} {np.shape(im)}")
+                    raise TeachRunError(
+                        f"teach run image {i}: expected uint8 {shape}, got {np.asarray(im).dtype} {np.shape(im)}"
+                    )
         if self.features is not None and len(self.features) != k:
             raise TeachRunError(f"teach run has {k} frames but {len(self.features)} feature sets")
         for e in self.events:

@@ -353,6 +353,10 @@ def _check_method(method: str, params: dict[str, Any], prior_kind: str, path: Pa
         raise ScenarioError(f"{path}: {err} (method {method!r})") from None
 
 
+def _blackout(bo: BlackoutModel | None) -> tuple[float, float] | None:
+    return None if bo is None else (float(bo.at_s), float(bo.at_s + bo.duration_s))
+
+
 def _resolve(base: Path, rel: str) -> Path:
     p = Path(rel).expanduser()
     return p if p.is_absolute() else (base / p)
@@ -534,6 +538,8 @@ def scenario_from_model(
         if check_places:
             _check_on_free(world, to, "faults.kidnap.to", path)
         kidnap = (float(kn.at_s), to)
+    if model.faults.camera_blackout is not None and model.robot.camera is None:
+        raise ScenarioError(f"{path}: faults.camera_blackout: the robot has no camera (robot.camera)")
     seeds = tuple(model.seeds) if model.seeds else tuple(range(model.trials))
     same_frame = prior_path is not None and prior_path.resolve() == world_path.resolve()
     hint = StartHint(pose=start_prior if st.known else None, std=tuple(st.std), place=st.place)
@@ -559,11 +565,7 @@ def scenario_from_model(
         task_time_limits=tuple(float(t) for t in per_task) if per_task is not None else (),
         kidnap=kidnap,
         image_every=model.robot.camera.every if model.robot.camera is not None else 1,
-        camera_blackout=(
-            None
-            if model.faults.camera_blackout is None
-            else (model.faults.camera_blackout.at_s, model.faults.camera_blackout.at_s + model.faults.camera_blackout.duration_s)
-        ),
+        camera_blackout=_blackout(model.faults.camera_blackout),
         teach_runs=teach_runs,
     )
 

@@ -80,8 +80,14 @@ def prepare(out: Path, progress: Callable[[str], None] = lambda s: None) -> tupl
     run_dir = out / "teach-run"
     if not is_teach_run(run_dir):
         progress("teaching the tour at night")
-        run = teach(World(g.world), RobotSpec(camera=CameraSpec()), {k: np.array(v) for k, v in g.places.items()},
-                    TOUR, make_rng(0), meta={"world": "teach-floor", "lighting": "nominal", "seed": 0})  # fmt: skip
+        run = teach(
+            World(g.world),
+            RobotSpec(camera=CameraSpec()),
+            {k: np.array(v) for k, v in g.places.items()},
+            TOUR,
+            make_rng(0),
+            meta={"world": "teach-floor", "lighting": "nominal", "seed": 0},
+        )
         progress(f"features of {len(run)} frames")
         fx = FeatureExtractor(camera=camera_model(run.camera))
         run = run.with_features([fx(im) for im in run.images])
@@ -89,8 +95,9 @@ def prepare(out: Path, progress: Callable[[str], None] = lambda s: None) -> tupl
     return world_dir / "world.yaml", dict(g.places)
 
 
-def scenario_doc(method: str, condition: str, start: str, goal: str, places: dict, world_yaml: Path,
-                 run_dir: Path) -> dict[str, Any]:  # fmt: skip
+def scenario_doc(
+    method: str, condition: str, start: str, goal: str, places: dict, world_yaml: Path, run_dir: Path
+) -> dict[str, Any]:
     """The one-task scenario document of a mission."""
     camera: dict[str, Any] = {"every": 2}
     if condition == "daylight":
@@ -159,7 +166,7 @@ def run_job(job: tuple[str, str, str, str, int]) -> dict[str, Any]:
     res = run_trial(sc, seed, w["world"])
     rec = dict(res.records[0])
     rec.update(method_name=method, condition=condition, mission=f"{start} -> {goal}")
-    rec["truth_xy"] = res.truth[:, :2][:: 5].round(3).tolist()
+    rec["truth_xy"] = res.truth[:, :2][::5].round(3).tolist()
     return rec
 
 
@@ -182,6 +189,15 @@ def run_bench(
     jobs = [(m, c, a, b, s) for m in methods for c in conditions for a, b, _ in ms for s in range(trials)]
     progress(f"{len(jobs)} trials")
     records: list[dict[str, Any]] = []
+    partial = out / "records.jsonl"  # each trial's record as it finishes (a long run can be read before its end)
+    partial.write_text("")
+    inner = on_record
+
+    def on_record(rec: dict[str, Any]) -> None:
+        with partial.open("a") as f:
+            f.write(_dumps_line(rec) + "\n")
+        inner(rec)
+
     if workers <= 1:
         _init(str(world_yaml), str(run_dir), places)
         for j in jobs:
@@ -191,8 +207,9 @@ def run_bench(
     else:
         methods_mp = mp.get_all_start_methods()
         ctx = mp.get_context("forkserver") if "forkserver" in methods_mp else mp.get_context("spawn")
-        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init,
-                                 initargs=(str(world_yaml), str(run_dir), places)) as pool:  # fmt: skip
+        with ProcessPoolExecutor(
+            workers, mp_context=ctx, initializer=_init, initargs=(str(world_yaml), str(run_dir), places)
+        ) as pool:
             futs = [pool.submit(run_job, j) for j in jobs]
             for f in as_completed(futs):
                 rec = f.result()
@@ -209,23 +226,27 @@ def summarize(records: list[dict[str, Any]], ms: list, trials: int) -> dict[str,
     """``{"results": [{"method", "condition", "missions", "success_rate", "max_deviation_m_p90",
     "segments_within_25cm", "collisions", "lost_events", "recoveries"}], "missions": [...], "records": [...]}``."""
     rows = []
-    keys = sorted({(r["method_name"], r["condition"]) for r in records},
-                  key=lambda k: (METHODS.index(k[0]) if k[0] in METHODS else 9, CONDITIONS.index(k[1])))  # fmt: skip
+    keys = sorted(
+        {(r["method_name"], r["condition"]) for r in records},
+        key=lambda k: (METHODS.index(k[0]) if k[0] in METHODS else 9, CONDITIONS.index(k[1])),
+    )
     for method, cond in keys:
         rs = [r for r in records if r["method_name"] == method and r["condition"] == cond]
         seg = [s["max_m"] for r in rs for s in r.get("teach", {}).get("segments", [])]
-        rows.append({
-            "method": method,
-            "condition": cond,
-            "missions": len(rs),
-            "success_rate": round(sum(r["success"] for r in rs) / len(rs), 4),
-            "max_deviation_m_p90": round(float(np.percentile(seg, 90)), 4) if seg else None,
-            "segments_within_25cm": round(float(np.mean(np.array(seg) <= 0.25)), 4) if seg else None,
-            "collisions": int(sum(r["collisions"] for r in rs)),
-            "lost_events": int(sum(r.get("method", {}).get("lost_events", 0) for r in rs)),
-            "recoveries": int(sum(r.get("method", {}).get("recoveries", 0) for r in rs)),
-            "failures": dict(sorted(_count(r["reason"] for r in rs if not r["success"]).items())),
-        })  # fmt: skip
+        rows.append(
+            {
+                "method": method,
+                "condition": cond,
+                "missions": len(rs),
+                "success_rate": round(sum(r["success"] for r in rs) / len(rs), 4),
+                "max_deviation_m_p90": round(float(np.percentile(seg, 90)), 4) if seg else None,
+                "segments_within_25cm": round(float(np.mean(np.array(seg) <= 0.25)), 4) if seg else None,
+                "collisions": int(sum(r["collisions"] for r in rs)),
+                "lost_events": int(sum(r.get("method", {}).get("lost_events", 0) for r in rs)),
+                "recoveries": int(sum(r.get("method", {}).get("recoveries", 0) for r in rs)),
+                "failures": dict(sorted(_count(r["reason"] for r in rs if not r["success"]).items())),
+            }
+        )
     return {
         "format": "toponav.bench.teach",
         "version": 1,
@@ -236,10 +257,16 @@ def summarize(records: list[dict[str, Any]], ms: list, trials: int) -> dict[str,
         "results": rows,
         "records": [{k: v for k, v in r.items() if k != "truth_xy"} for r in records],
         "trajectories": [
-            {"method": r["method_name"], "condition": r["condition"], "mission": r["mission"], "seed": r["seed"],
-             "xy": r["truth_xy"]}
-            for r in records if r["seed"] == 0 and r["mission"] in {f"{a} -> {b}" for a, b, _ in PAPER_MISSIONS}
-        ],  # fmt: skip
+            {
+                "method": r["method_name"],
+                "condition": r["condition"],
+                "mission": r["mission"],
+                "seed": r["seed"],
+                "xy": r["truth_xy"],
+            }
+            for r in records
+            if r["seed"] == 0 and r["mission"] in {f"{a} -> {b}" for a, b, _ in PAPER_MISSIONS}
+        ],
     }
 
 
@@ -248,6 +275,12 @@ def _count(items) -> dict[str, int]:
     for i in items:
         out[i] = out.get(i, 0) + 1
     return out
+
+
+def _dumps_line(rec: dict) -> str:
+    import json
+
+    return json.dumps({k: v for k, v in rec.items() if k != "truth_xy"})
 
 
 def _dumps(doc: dict) -> str:

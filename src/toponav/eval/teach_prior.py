@@ -66,7 +66,9 @@ def teach_runs_for(model, path: Path, world: OccupancyGrid) -> tuple[TeachRun, .
     """The teach runs a scenario's ``prior`` names (one), loaded or driven."""
     pm = model.prior
     if (pm.run is None) == (pm.route is None):
-        raise ScenarioError(f"{path}: prior: a teach prior needs either run (a teach-run folder) or route (place names)")
+        raise ScenarioError(
+            f"{path}: prior: a teach prior needs either run (a teach-run folder) or route (place names)"
+        )
     if pm.run is not None:
         folder = Path(pm.run).expanduser()
         folder = folder if folder.is_absolute() else path.parent / folder
@@ -87,9 +89,22 @@ def teach_runs_for(model, path: Path, world: OccupancyGrid) -> tuple[TeachRun, .
     run = _TAUGHT.get(key)
     if run is None:
         try:
-            run = teach(World(world), robot, places, names, make_rng(int(pm.seed)), lighting=lighting,
-                        meta={"lighting": pm.lighting if isinstance(pm.lighting, str) else "custom" if pm.lighting else "scenario",
-                              "seed": int(pm.seed)})  # fmt: skip
+            run = teach(
+                World(world),
+                robot,
+                places,
+                names,
+                make_rng(int(pm.seed)),
+                lighting=lighting,
+                meta={
+                    "lighting": pm.lighting
+                    if isinstance(pm.lighting, str)
+                    else "custom"
+                    if pm.lighting
+                    else "scenario",
+                    "seed": int(pm.seed),
+                },
+            )
         except (ConfigError, ToponavError) as err:
             raise ScenarioError(f"{path}: prior.route: {err}") from None
         if len(_TAUGHT) > 4:

@@ -225,15 +225,24 @@ def write_teach_bag(
             ns = int(round(t * 1e9))
             im = np.ascontiguousarray(run.images[i])
             h, w = im.shape[:2]
-            msg = T["sensor_msgs/msg/Image"](header=header(t, "camera"), height=h, width=w, encoding="rgb8",
-                                             is_bigendian=0, step=w * 3, data=im.reshape(-1))  # fmt: skip
+            msg = T["sensor_msgs/msg/Image"](
+                header=header(t, "camera"),
+                height=h,
+                width=w,
+                encoding="rgb8",
+                is_bigendian=0,
+                step=w * 3,
+                data=im.reshape(-1),
+            )
             writer.write(c_img, ns, ts.serialize_cdr(msg, "sensor_msgs/msg/Image"))
             od = T["nav_msgs/msg/Odometry"](
-                header=header(t, "odom"), child_frame_id="base_link",
+                header=header(t, "odom"),
+                child_frame_id="base_link",
                 pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose(run.odom[i]), covariance=np.zeros(36)),
                 twist=T["geometry_msgs/msg/TwistWithCovariance"](
-                    twist=T["geometry_msgs/msg/Twist"](linear=zero, angular=zero), covariance=np.zeros(36)),
-            )  # fmt: skip
+                    twist=T["geometry_msgs/msg/Twist"](linear=zero, angular=zero), covariance=np.zeros(36)
+                ),
+            )
             writer.write(c_od, ns, ts.serialize_cdr(od, ODOM_TYPE))
             if c_ref is not None:
                 ps = T["geometry_msgs/msg/PoseStamped"](header=header(t, "world"), pose=pose(run.truth[i]))

@@ -110,10 +110,7 @@ def _load_features(path: Path, n_frames: int) -> list[Features]:
         raise TeachRunError(f"{path}: feature arrays do not hold {total} features each")
     ends = np.cumsum(counts)
     starts = ends - counts
-    return [
-        Features(**{name: arrays[name][s:e] for name in _FEATURE_ARRAYS}, kind=kind)
-        for s, e in zip(starts, ends)
-    ]
+    return [Features(**{name: arrays[name][s:e] for name in _FEATURE_ARRAYS}, kind=kind) for s, e in zip(starts, ends)]
 
 
 def save_teach_run(run: TeachRun, dest: str | Path) -> Path:
@@ -205,7 +202,9 @@ def load_teach_run(path: str | Path, *, images: bool = True) -> TeachRun:
     except json.JSONDecodeError as err:
         raise TeachRunError(f"{index}: not valid JSON (line {err.lineno})") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise TeachRunError(f"{index}: format: expected {FORMAT!r}, got {doc.get('format') if isinstance(doc, dict) else doc!r}")
+        raise TeachRunError(
+            f"{index}: format: expected {FORMAT!r}, got {doc.get('format') if isinstance(doc, dict) else doc!r}"
+        )
     if doc.get("version") != VERSION:
         raise TeachRunError(f"{index}: version: expected {VERSION}, got {doc.get('version')!r}")
     frames = doc.get("frames")

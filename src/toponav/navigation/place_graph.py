@@ -107,8 +107,17 @@ class PlaceGraphConfig:
 
     def __post_init__(self) -> None:
         self.rule()  # validates the rule's fields
-        for name in ("max_speed", "max_angular_speed", "k_turn", "k_direction", "lookahead", "lookahead_turn", "rotate_first",
-                     "lost_timeout_s", "stuck_s"):  # fmt: skip
+        for name in (
+            "max_speed",
+            "max_angular_speed",
+            "k_turn",
+            "k_direction",
+            "lookahead",
+            "lookahead_turn",
+            "rotate_first",
+            "lost_timeout_s",
+            "stuck_s",
+        ):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 raise ConfigError(f"{name} must be positive, got {v!r}")
@@ -118,10 +127,15 @@ class PlaceGraphConfig:
 
     def rule(self) -> VisualPathConfig:
         return VisualPathConfig(
-            scale_threshold=self.scale_threshold, k_conf=self.k_conf, k_lost=int(self.k_lost),
-            k_advance=int(self.k_advance), at_test=self.at_test, k_vote_share=self.k_vote_share,
-            ratio=self.ratio, align_tolerance=self.align_tolerance,
-        )  # fmt: skip
+            scale_threshold=self.scale_threshold,
+            k_conf=self.k_conf,
+            k_lost=int(self.k_lost),
+            k_advance=int(self.k_advance),
+            at_test=self.at_test,
+            k_vote_share=self.k_vote_share,
+            ratio=self.ratio,
+            align_tolerance=self.align_tolerance,
+        )
 
 
 _FEATURE_CACHE: dict[tuple, list[Features]] = {}
@@ -423,8 +437,9 @@ class PlaceGraphNavigator(Navigator):
             "lost": float(self._status.state.value == "lost"),
         }
         if last is not None:
-            out.update(nmatches=float(last.nmatches), vote_share=float(last.vote_share),
-                       confidence=float(last.confidence))  # fmt: skip
+            out.update(
+                nmatches=float(last.nmatches), vote_share=float(last.vote_share), confidence=float(last.confidence)
+            )
         return out
 
     def telemetry(self) -> dict[str, Any]:

@@ -94,7 +94,9 @@ class Simulator:
         self.odometry.reset(self.robot.xyt)
         self.lidar = LidarSim(robot_spec.lidar, world, lidar_rng, crowd=self.crowd)
         self.image_every = int(image_every)
-        self.camera_blackout = None if camera_blackout is None else (float(camera_blackout[0]), float(camera_blackout[1]))
+        self.camera_blackout = (
+            None if camera_blackout is None else (float(camera_blackout[0]), float(camera_blackout[1]))
+        )
         self.camera: CameraSim | None = None
         if robot_spec.camera is not None:
             self.camera = CameraSim(robot_spec.camera, world, camera_rng)

@@ -142,8 +142,9 @@ def teach(
     cam: CameraSpec = robot.camera if lighting is None else replace(robot.camera, lighting=lighting)
     robot = replace(robot, camera=cam)
     # A person drives through the middle of a door and keeps off the walls: a wide, steep inflation.
-    planner = GridPlanner(world.grid, robot.radius,
-                          GridPlannerConfig(inflation_radius=robot.radius + 1.0, weight=20.0, cost_scaling=2.0))  # fmt: skip
+    planner = GridPlanner(
+        world.grid, robot.radius, GridPlannerConfig(inflation_radius=robot.radius + 1.0, weight=20.0, cost_scaling=2.0)
+    )
     teacher_rng, sim_rng = rng.spawn(2)
     xy = [np.asarray(places[n], dtype=np.float64)[:2] for n in route]
     legs = [_wobbled(planner.plan(a, b), world, teacher_rng, cfg.wobble) for a, b in zip(xy[:-1], xy[1:])]
@@ -177,8 +178,16 @@ def teach(
     speed = float(teacher_rng.uniform(*cfg.speed))
     next_change = cfg.speed_period_s
     for li, leg in enumerate(legs):
-        pp = PurePursuit(PurePursuitConfig(lookahead=0.5, goal_tolerance=0.08, max_speed=cfg.speed[1],
-                                           slow_radius=0.6, rotate_in_place_angle=0.6, min_speed=0.05))  # fmt: skip
+        pp = PurePursuit(
+            PurePursuitConfig(
+                lookahead=0.5,
+                goal_tolerance=0.08,
+                max_speed=cfg.speed[1],
+                slow_radius=0.6,
+                rotate_in_place_angle=0.6,
+                min_speed=0.05,
+            )
+        )
         t_leg = sim.t
         # Turn on the spot towards the leg first (a room's far end: the way back).
         while abs(heading_error(sim.truth, leg[min(len(leg) - 1, 10)])) > 0.3:
@@ -217,9 +226,14 @@ def teach(
         **(meta or {}),
     }
     return TeachRun(
-        t=np.array(t), odom=np.array(odom), images=images, truth=np.array(truth), events=tuple(events),
-        camera=cam, meta=info,
-    )  # fmt: skip
+        t=np.array(t),
+        odom=np.array(odom),
+        images=images,
+        truth=np.array(truth),
+        events=tuple(events),
+        camera=cam,
+        meta=info,
+    )
 
 
 __all__ = ["TeacherConfig", "teach"]

@@ -85,7 +85,9 @@ class EveryDistance(NodePolicy):
 
     def __post_init__(self) -> None:
         if not self.spacing > 0 or not self.merge_within >= 0:
-            raise ConfigError(f"node spacing must be > 0 and merge_within >= 0, got {self.spacing}, {self.merge_within}")
+            raise ConfigError(
+                f"node spacing must be > 0 and merge_within >= 0, got {self.spacing}, {self.merge_within}"
+            )
 
     def choose(self, run: TeachRun) -> list[NodeChoice]:
         s = run.odometry_travel()
@@ -201,8 +203,9 @@ def build_teach_graph(runs: Sequence[TeachRun], policy: NodePolicy | None = None
                 ids.append(by_name[c.name])
                 continue
             nid = f"r{r}f{c.frame}" if c.name is None else f"p{len(by_name)}"
-            tm.add_node(nid, run.odom[c.frame], name=c.name, kind="place" if c.name else "node",
-                        run=r, frame=int(c.frame))  # fmt: skip
+            tm.add_node(
+                nid, run.odom[c.frame], name=c.name, kind="place" if c.name else "node", run=r, frame=int(c.frame)
+            )
             if c.name is not None:
                 by_name[c.name] = nid
             ids.append(nid)
@@ -215,9 +218,17 @@ def build_teach_graph(runs: Sequence[TeachRun], policy: NodePolicy | None = None
                 e.attrs["traversals"].append(trav)  # the first traversal stays the edge's frames
                 continue
             path = run.odom[ca.frame : cb.frame + 1, :2]
-            tm.add_edge(a, b, length=polyline_length(path), path=path,
-                        run=r, first=int(ca.frame), last=int(cb.frame),
-                        duration=float(run.t[cb.frame] - run.t[ca.frame]), traversals=[trav])  # fmt: skip
+            tm.add_edge(
+                a,
+                b,
+                length=polyline_length(path),
+                path=path,
+                run=r,
+                first=int(ca.frame),
+                last=int(cb.frame),
+                duration=float(run.t[cb.frame] - run.t[ca.frame]),
+                traversals=[trav],
+            )
     return TeachGraph(tm, tuple(runs))
 
 

@@ -66,15 +66,25 @@ def plot_teach_bench(doc: dict, out: Path) -> list[Path]:
         for ax, m in zip(axes[:, 0], missions):
             _floor(ax, grid)
             ax.plot(run.truth[:, 0], run.truth[:, 1], "-", color="tab:blue", lw=0.8, alpha=0.6, label="taught")
-            rec = {(r["condition"], r["mission"], r["seed"]): r for r in doc["records"] if r["method_name"] == "place-graph"}
+            rec = {
+                (r["condition"], r["mission"], r["seed"]): r
+                for r in doc["records"]
+                if r["method_name"] == "place-graph"
+            }
             for t in trajs:
                 if t["mission"] != m:
                     continue
                 xy = np.asarray(t["xy"])
                 r = rec.get((t["condition"], t["mission"], t["seed"]), {})
                 ok = "ok" if r.get("success") else (r.get("reason") or "failed")
-                ax.plot(xy[:, 0], xy[:, 1], "-", color=_COND_COLOURS.get(t["condition"], "k"), lw=1.2,
-                        label=f"{t['condition']} ({ok})")  # fmt: skip
+                ax.plot(
+                    xy[:, 0],
+                    xy[:, 1],
+                    "-",
+                    color=_COND_COLOURS.get(t["condition"], "k"),
+                    lw=1.2,
+                    label=f"{t['condition']} ({ok})",
+                )
             ax.set_title(f"place-graph: {m}")
             ax.legend(loc="upper right", fontsize=7)
         paths.append(_save(fig, out / "teach-missions.png"))
@@ -88,8 +98,10 @@ def plot_teach_bench(doc: dict, out: Path) -> list[Path]:
     for i, m in enumerate(methods):
         xs = np.arange(len(conds)) + i * width
         sr = [next((r["success_rate"] for r in rows if r["method"] == m and r["condition"] == c), 0) for c in conds]
-        dv = [next((r["max_deviation_m_p90"] or 0 for r in rows if r["method"] == m and r["condition"] == c), 0)
-              for c in conds]  # fmt: skip
+        dv = [
+            next((r["max_deviation_m_p90"] or 0 for r in rows if r["method"] == m and r["condition"] == c), 0)
+            for c in conds
+        ]
         a1.bar(xs, 100 * np.asarray(sr), width, label=m)
         a2.bar(xs, dv, width, label=m)
     for a in (a1, a2):

@@ -39,8 +39,9 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
     places = {k: np.asarray(v) for k, v in g.places.items()}
     run_ = teach(world, robot, places, ["hall-west", "hall-9", "kitchen"], np.random.default_rng(0))
     nav = make_navigator("place-graph", robot, {}, np.random.default_rng(0))
-    nav.reset(Prior("teach", extras={"teach_runs": [run_]}), StartHint(None, place="hall-west"),
-              Goal(np.zeros(2), "kitchen"))  # fmt: skip
+    nav.reset(
+        Prior("teach", extras={"teach_runs": [run_]}), StartHint(None, place="hall-west"), Goal(np.zeros(2), "kitchen")
+    )
     sim = Simulator(world, robot, run_.truth[0], np.random.default_rng(1), image_every=2)
     times: list[float] = []
     progress(f"teach: control loop, {n} frames")

@@ -20,10 +20,30 @@ DOOR = 1.2
 CORRIDOR = (5.5, 7.5)
 
 TOUR = [
-    "hall-west", "hall-3", "office-1", "hall-3", "office-2", "hall-3", "hall-9", "kitchen", "hall-9",
-    "hall-12", "lab-desk", "lab-bench", "lab-desk", "hall-12", "hall-15", "office-3", "hall-15",
-    "hall-21", "store", "hall-21", "meeting", "hall-21", "hall-east",
-]  # fmt: skip
+    "hall-west",
+    "hall-3",
+    "office-1",
+    "hall-3",
+    "office-2",
+    "hall-3",
+    "hall-9",
+    "kitchen",
+    "hall-9",
+    "hall-12",
+    "lab-desk",
+    "lab-bench",
+    "lab-desk",
+    "hall-12",
+    "hall-15",
+    "office-3",
+    "hall-15",
+    "hall-21",
+    "store",
+    "hall-21",
+    "meeting",
+    "hall-21",
+    "hall-east",
+]
 """A teach tour that drives every edge once each way or more, naming every place it passes."""
 
 
@@ -35,8 +55,12 @@ def teach_floor(seed: int = 0) -> GeneratedWorld:
     y0, y1 = CORRIDOR
     b.wall_h(y0, 0.0, W)
     b.wall_h(y1, 0.0, W)
-    south = [("office-1", 0.0, 6.0, 3.0), ("kitchen", 6.0, 12.0, 9.0), ("office-3", 12.0, 18.0, 15.0),
-             ("store", 18.0, 24.0, 21.0)]  # fmt: skip
+    south = [
+        ("office-1", 0.0, 6.0, 3.0),
+        ("kitchen", 6.0, 12.0, 9.0),
+        ("office-3", 12.0, 18.0, 15.0),
+        ("store", 18.0, 24.0, 21.0),
+    ]
     north = [("office-2", 0.0, 8.0, 3.0), ("lab", 8.0, 16.0, 12.0), ("meeting", 16.0, 24.0, 21.0)]
     rooms = {}
     for name, xa, xb, door in south:
@@ -64,10 +88,16 @@ def teach_floor(seed: int = 0) -> GeneratedWorld:
     _furnish_all(b, rng)
     yc = (y0 + y1) / 2
     places = {
-        "hall-west": (1.0, yc), "hall-3": (3.0, yc), "hall-9": (9.0, yc), "hall-12": (12.0, yc),
-        "hall-15": (15.0, yc), "hall-21": (21.0, yc), "hall-east": (23.0, yc),
-        "lab-desk": (12.0, y1 + 2.0), "lab-bench": (14.5, y1 + 3.5),
-    }  # fmt: skip
+        "hall-west": (1.0, yc),
+        "hall-3": (3.0, yc),
+        "hall-9": (9.0, yc),
+        "hall-12": (12.0, yc),
+        "hall-15": (15.0, yc),
+        "hall-21": (21.0, yc),
+        "hall-east": (23.0, yc),
+        "lab-desk": (12.0, y1 + 2.0),
+        "lab-bench": (14.5, y1 + 3.5),
+    }
     gw = _finish(b, "teach-floor", "24 x 13 m floor: 7 rooms off one corridor, 15 named places", seed, places)
     gw.places.pop("lab", None)
     return gw
