@@ -37,22 +37,25 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
     world = World(g.world)
     robot = RobotSpec(camera=CameraSpec())
     places = {k: np.asarray(v) for k, v in g.places.items()}
-    run_ = teach(world, robot, places, ["hall-west", "hall-9", "kitchen"], np.random.default_rng(0))
+    route = ["hall-west", "hall-3"] if profile.name == "tiny" else ["hall-west", "hall-9", "kitchen"]
+    run_ = teach(world, robot, places, route, np.random.default_rng(0))
     nav = make_navigator("place-graph", robot, {}, np.random.default_rng(0))
     nav.reset(
-        Prior("teach", extras={"teach_runs": [run_]}), StartHint(None, place="hall-west"), Goal(np.zeros(2), "kitchen")
+        Prior("teach", extras={"teach_runs": [run_]}), StartHint(None, place="hall-west"), Goal(np.zeros(2), route[-1])
     )
     sim = Simulator(world, robot, run_.truth[0], np.random.default_rng(1), image_every=2)
     times: list[float] = []
+    cpu: list[float] = []
     progress(f"teach: control loop, {n} frames")
     with threads(1), _one_blas_thread():
         while len(times) < n and not nav.status.done:
             obs = sim.observe()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             cmd = nav.step(obs)
-            dt = time.perf_counter() - t0
+            dt, dc = time.perf_counter() - t0, time.thread_time() - c0
             if obs.image is not None:
                 times.append(dt)
+                cpu.append(dc)
             sim.step(cmd)
     ms = float(np.median(times)) * 1e3 if times else None
     p90 = float(np.percentile(times, 90)) * 1e3 if times else float("nan")
@@ -63,6 +66,8 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
             ms,
             f"<= {GOAL_MS:g} ms (median)",
             None if ms is None else ms <= GOAL_MS,
-            note=f"{len(times)} frames of a taught route; 90th percentile {p90:.1f} ms",
+            note=f"{len(times)} frames of a taught route; 90th percentile {p90:.1f} ms; CPU time of the thread"
+            f" {float(np.median(cpu)) * 1e3 if cpu else float('nan'):.1f} ms (median: the figure without other jobs'"
+            " share of the core)",
         )
     ]
