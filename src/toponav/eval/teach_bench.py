@@ -265,7 +265,7 @@ def summarize(records: list[dict[str, Any]], ms: list, trials: int) -> dict[str,
                 "xy": r["truth_xy"],
             }
             for r in records
-            if r["seed"] == 0 and r["mission"] in {f"{a} -> {b}" for a, b, _ in PAPER_MISSIONS}
+            if r["seed"] == 0 and r.get("truth_xy") and r["mission"] in {f"{a} -> {b}" for a, b, _ in PAPER_MISSIONS}
         ],
     }
 
@@ -280,7 +280,7 @@ def _count(items) -> dict[str, int]:
 def _dumps_line(rec: dict) -> str:
     import json
 
-    return json.dumps({k: v for k, v in rec.items() if k != "truth_xy"})
+    return json.dumps(rec)
 
 
 def _dumps(doc: dict) -> str:
