@@ -97,10 +97,10 @@ class SketchConfig:
     alphas: tuple[float, float, float, float] = (0.1, 0.05, 0.1, 0.05)
     scale_sigma: float = 0.03
     unobserved_scale_noise: float = 0.1
-    scale_jump_rate: float = 0.0
+    scale_jump_rate: float = 0.1
     scale_jump_sigma: float = 0.2
-    scale_reversion: float = 0.0
-    virtual_min_fit: float = 0.0
+    scale_reversion: float = 0.1
+    virtual_min_fit: float = 0.5
     laplace_scale: tuple[float, float] = (0.1, 0.1)
     temperature: float = 0.2
     rho: float = 3.0
