@@ -120,3 +120,57 @@ def test_full_device_reports_the_error_and_stays_a_device():
         atomic_write_bytes("/dev/full", b"x" * 10)
     assert info.value.errno == 28  # ENOSPC
     assert stat.S_ISCHR(os.stat("/dev/full").st_mode)
+
+
+# -- output folders -------------------------------------------------------------------------
+
+
+def test_atomic_dir_replaces_the_folder_as_a_whole(tmp_path):
+    from toponav.core.fileio import OUTPUT_MARKER, atomic_dir
+
+    out = tmp_path / "out"
+    with atomic_dir(out) as d:
+        (d / "a.png").write_text("1")
+        (d / "cache").mkdir()
+        (d / "cache" / "map.yaml").write_text("m")
+        assert not out.exists()
+    assert sorted(p.name for p in out.iterdir()) == sorted([OUTPUT_MARKER, "a.png", "cache"])
+    with atomic_dir(out, keep=("cache",)) as d:
+        assert (d / "cache" / "map.yaml").read_text() == "m"
+        (d / "b.png").write_text("2")
+    assert sorted(p.name for p in out.iterdir()) == sorted([OUTPUT_MARKER, "b.png", "cache"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_atomic_dir_on_error_leaves_the_old_folder(tmp_path):
+    from toponav.core.fileio import atomic_dir
+
+    out = tmp_path / "out"
+    with atomic_dir(out) as d:
+        (d / "old.txt").write_text("old")
+    with pytest.raises(KeyboardInterrupt), atomic_dir(out) as d:
+        (d / "new.txt").write_text("new")
+        raise KeyboardInterrupt
+    assert (out / "old.txt").read_text() == "old" and not (out / "new.txt").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_atomic_dir_follows_a_symlink_and_refuses_foreign_folders(tmp_path):
+    from toponav.core.fileio import atomic_dir, output_dir_problem
+
+    real = tmp_path / "real"
+    real.mkdir()
+    link = tmp_path / "link"
+    link.symlink_to(real)
+    with atomic_dir(link) as d:
+        (d / "x").write_text("x")
+    assert link.is_symlink() and (real / "x").read_text() == "x"
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep me")
+    assert "did not write" in output_dir_problem(mine)
+    with pytest.raises(FileExistsError), atomic_dir(mine):
+        pass
+    assert (mine / "notes.txt").read_text() == "keep me"
+    (tmp_path / "file").write_text("f")
+    assert output_dir_problem(tmp_path / "file") == "exists and is not a folder"

@@ -27,7 +27,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from toponav.cli.outputs import check_output_dir, check_output_file, check_seed
+from toponav.cli.outputs import check_output_dir, check_output_file, check_seed, output_dir
 
 bench_app = typer.Typer(
     help="Benchmarks: toponav's hot paths beside the libraries a user would otherwise pick.", no_args_is_help=True
@@ -172,42 +172,43 @@ def sketch(
     names = [w.strip() for w in worlds.split(",") if w.strip()] if worlds else None
     meths = [m.strip() for m in methods.split(",") if m.strip()]
     n_trials, n_paths = (2, 2) if quick else (trials, None)
-    avail, _ = bench_worlds(data, out)
-    chosen = [w for w in avail if names is None or w.name in names]
-    total = sum(len(w.route[:-1][: n_paths or None]) for w in chosen) * len(SKETCHES) * len(meths) * n_trials
-    with Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("runs"),
-        TimeElapsedColumn(),
-        console=console,
-    ) as progress:
-        bar = progress.add_task("bench sketch", total=total)
+    with output_dir(out, "--out") as tmp:
+        avail, _ = bench_worlds(data, tmp)
+        chosen = [w for w in avail if names is None or w.name in names]
+        total = sum(len(w.route[:-1][: n_paths or None]) for w in chosen) * len(SKETCHES) * len(meths) * n_trials
+        with Progress(
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("runs"),
+            TimeElapsedColumn(),
+            console=console,
+        ) as progress:
+            bar = progress.add_task("bench sketch", total=total)
 
-        def done(what: str, k: int) -> None:
-            progress.update(bar, advance=k, description=escape(what))
+            def done(what: str, k: int) -> None:
+                progress.update(bar, advance=k, description=escape(what))
 
-        doc = run_sketch_bench(
-            out, data_dir=data, worlds=names, methods=meths, trials=n_trials, paths=n_paths, workers=workers,
-            progress=done,
-        )  # fmt: skip
-    for w, per_method in doc["summary"].items():
-        for m in sorted(per_method, key=lambda m: (m != "sketch", m)):
-            console.print(sketch_table(doc, w, m))
-    for m, per_q in doc["by_quality"].items():
-        parts = [
-            f"{q} {100 * v['success_rate']:.1f} % ({v['successes']}/{v['attempts']})"
-            + (f", scale error {100 * v['scale_error_median']:.1f} %" if v["scale_error_median"] is not None else "")
-            for q, v in per_q.items()
-        ]
-        console.print(f"{m}: " + "; ".join(parts), highlight=False)
-    for note in doc["notes"]:
-        console.print(f"note: {escape(note)}")
-    if json_out is not None:
-        from toponav.core.fileio import atomic_write_text
+            doc = run_sketch_bench(
+                tmp, data_dir=data, worlds=names, methods=meths, trials=n_trials, paths=n_paths, workers=workers,
+                progress=done,
+            )  # fmt: skip
+        for w, per_method in doc["summary"].items():
+            for m in sorted(per_method, key=lambda m: (m != "sketch", m)):
+                console.print(sketch_table(doc, w, m))
+        for m, per_q in doc["by_quality"].items():
+            parts = [
+                f"{q} {100 * v['success_rate']:.1f} % ({v['successes']}/{v['attempts']})"
+                + (f", scale error {100 * v['scale_error_median']:.1f} %" if v["scale_error_median"] is not None else "")
+                for q, v in per_q.items()
+            ]
+            console.print(f"{m}: " + "; ".join(parts), highlight=False)
+        for note in doc["notes"]:
+            console.print(f"note: {escape(note)}")
+        if json_out is not None:
+            from toponav.core.fileio import atomic_write_text
 
-        atomic_write_text(json_out, json.dumps(doc, indent=2) + "\n")
+            atomic_write_text(json_out, json.dumps(doc, indent=2) + "\n")
     console.print(f"wrote {escape(str(out / 'sketch_bench.json'))} and figures under {escape(str(out))}")
 
 
@@ -301,30 +302,31 @@ def floorplan(
         people=people,
         success_radius=success_radius,
     )
-    with Progress(
-        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console
-    ) as progress:
-        task = progress.add_task("preparing worlds", total=None)
+    with output_dir(out, "--out") as tmp:
+        with Progress(
+            TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console
+        ) as progress:
+            task = progress.add_task("preparing worlds", total=None)
 
-        def started(total: int) -> None:
-            progress.update(task, total=total, description="trials")
+            def started(total: int) -> None:
+                progress.update(task, total=total, description="trials")
 
-        def ended(label: str) -> None:
-            progress.update(task, advance=1, description=escape(label))
+            def ended(label: str) -> None:
+                progress.update(task, advance=1, description=escape(label))
 
-        run = run_bench(cfg, out, on_start=started, on_trial=ended)
-    wide = console if console.is_terminal else Console(width=170)
-    wide.print(floorplan_table(run.doc))
-    for r in run.doc["per_world"]:
-        console.print(
-            f"{escape(r['world'])} · {escape(r['method'])}: {100 * r['leg_success_rate']:.1f} % of"
-            f" {r['legs']} legs, {100 * r['route_success_rate']:.0f} % of {r['trials']} routes"
-        )
-    text = json.dumps(run.doc, indent=1) + "\n"
-    atomic_write_text(out / "floorplan_bench.json", text)
-    if json_out is not None:
-        atomic_write_text(json_out, text)
-    pngs = write_figures(run, out)
+            run = run_bench(cfg, tmp, on_start=started, on_trial=ended)
+        wide = console if console.is_terminal else Console(width=170)
+        wide.print(floorplan_table(run.doc))
+        for r in run.doc["per_world"]:
+            console.print(
+                f"{escape(r['world'])} · {escape(r['method'])}: {100 * r['leg_success_rate']:.1f} % of"
+                f" {r['legs']} legs, {100 * r['route_success_rate']:.0f} % of {r['trials']} routes"
+            )
+        text = json.dumps(run.doc, indent=1) + "\n"
+        atomic_write_text(tmp / "floorplan_bench.json", text)
+        if json_out is not None:
+            atomic_write_text(json_out, text)
+        pngs = write_figures(run, tmp)
     console.print(f"wrote {escape(str(out / 'floorplan_bench.json'))} and {len(pngs)} figures under {escape(str(out))}")
 
 
@@ -430,19 +432,20 @@ def realmaps(
         for n in notes:
             console.print(f"note: {escape(n)}", highlight=False)
         return
-    with Progress(
-        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console
-    ) as progress:
-        bar = progress.add_task("starting", total=None)
-        doc = rm.run_realmaps(
-            cfg,
-            out,
-            rm.Progress(
-                total=lambda n: progress.update(bar, total=n),
-                phase=lambda s: progress.update(bar, description=escape(s)),
-                done=lambda s: progress.update(bar, advance=1, description=escape(s)),
-            ),
-        )
+    with output_dir(out, "--out", keep=("cache",)) as tmp:
+        with Progress(
+            TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console
+        ) as progress:
+            bar = progress.add_task("starting", total=None)
+            doc = rm.run_realmaps(
+                cfg,
+                tmp,
+                rm.Progress(
+                    total=lambda n: progress.update(bar, total=n),
+                    phase=lambda s: progress.update(bar, description=escape(s)),
+                    done=lambda s: progress.update(bar, advance=1, description=escape(s)),
+                ),
+            )
     wide = console if console.is_terminal else Console(width=160)
     wide.print(realmaps_table(doc))
     for m, v in doc["overall"]["by_method"].items():

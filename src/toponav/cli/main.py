@@ -20,7 +20,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 import toponav
-from toponav.cli.outputs import check_output_dir, check_output_file, check_seed
+from toponav.cli.outputs import check_output_dir, check_output_file, check_seed, output_dir
 from toponav.core.config import MAX_TRIALS
 from toponav.core.errors import ToponavError
 
@@ -188,7 +188,8 @@ def run(
         write_results_json(result, json_out)
         console.print(f"results: {escape(str(json_out))}")
     if report is not None:
-        write_report(result, report)
+        with output_dir(report, "--report") as tmp:
+            write_report(result, tmp)
         console.print(f"report: {escape(str(report / 'report.md'))}")
     s = result.summary()
     raise typer.Exit(0 if s["succeeded"] == s["tasks"] else 1)
@@ -214,7 +215,8 @@ def demo(
     )
     result = _run_with_progress(sc, workers)
     console.print(_summary_table(result))
-    write_report(result, out)
+    with output_dir(out, "--out") as tmp:
+        write_report(result, tmp)
     console.print(
         f"report: [green]{escape(str(out / 'report.md'))}[/green], "
         f"trajectories: {escape(str(out))}/trajectory_seed*.png, "
@@ -246,7 +248,8 @@ def worlds_export(
     from toponav.sim.worlds import export_world
 
     check_output_dir(dest, "DEST")
-    scenario = export_world(name, dest)
+    with output_dir(dest, "DEST") as tmp:
+        scenario = dest / export_world(name, tmp).relative_to(tmp)
     for p in sorted(scenario.parent.iterdir()):
         console.print(str(p), markup=False, highlight=False)
     console.print(f"run it with: toponav run {scenario}", markup=False, highlight=False)

@@ -6,12 +6,14 @@ long run whose results it would then lose.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 from toponav.core.errors import OutputError, ToponavError
-from toponav.core.fileio import is_stdout
+from toponav.core.fileio import atomic_dir, is_stdout, output_dir_problem
 
 
 def _nearest_existing(path: Path) -> Path:
@@ -55,13 +57,33 @@ def check_output_file(path: str | Path | None, option: str) -> None:
 
 
 def check_output_dir(path: str | Path | None, option: str) -> None:
-    """Raise :class:`OutputError` unless files can be written into the folder ``path`` (created if missing)."""
+    """Raise :class:`OutputError` unless the folder ``path`` can be written (created if missing).
+
+    The folder is written as a whole (see :func:`output_dir`): it must be new,
+    empty or written by toponav before, and its parent must take a new folder.
+    """
     if path is None:
         return
     p = Path(path)
-    if p.exists() and not p.is_dir():
-        raise OutputError(f"{option} {path}: exists and is not a folder")
-    _probe_folder(_nearest_existing(p), option, p)
+    problem = output_dir_problem(p)
+    if problem is not None:
+        raise OutputError(f"{option} {path}: {problem}")
+    real = Path(os.path.realpath(p))
+    _probe_folder(_nearest_existing(real.parent), option, p)
+
+
+@contextlib.contextmanager
+def output_dir(path: str | Path, option: str, *, keep: tuple[str, ...] = ()) -> Iterator[Path]:
+    """A temporary folder to fill; at the end it replaces ``path`` as a whole (:func:`core.fileio.atomic_dir`).
+
+    An interrupted or failed command leaves ``path`` as it was; a finished one
+    leaves only the files of this run there.
+    """
+    problem = output_dir_problem(path)
+    if problem is not None:
+        raise OutputError(f"{option} {path}: {problem}")
+    with atomic_dir(path, keep=keep) as tmp:
+        yield tmp
 
 
 def check_seed(seed: int | None, option: str = "--seed") -> None:

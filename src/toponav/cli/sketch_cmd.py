@@ -22,7 +22,7 @@ import typer
 import yaml
 from rich.console import Console
 
-from toponav.cli.outputs import check_output_dir, check_output_file, check_seed
+from toponav.cli.outputs import check_output_dir, check_output_file, check_seed, output_dir
 from toponav.core.errors import ConfigError, ToponavError
 
 sketch_app = typer.Typer(help="Sketch maps: import drawings, synthesise sketches of a world.", no_args_is_help=True)
@@ -132,30 +132,32 @@ def synth_cmd(
     if not goal_names:
         raise ConfigError("--tasks: no goal places")
     sk = synthesize_sketch(grid, quality, seed, walls=wall_grid)
-    scenario = write_sketch_scenario(
-        out,
-        sk,
-        world_yaml=world.resolve(),
-        places=pl,
-        start=start_name,
-        tasks=goal_names,
-        trials=trials,
-        name=f"{world.parent.name or world.stem} sketch ({quality}, seed {seed})",
-    )
-    console.print(
-        f"sketch: [green]{out / 'sketch.yaml'}[/green] ({quality}, seed {seed}, rotated "
-        f"{np.degrees(sk.warp.rotation):.1f} deg), exact map: {out / 'warp.json'}",
-        highlight=False,
-    )
-    if png:
-        from toponav.viz.maps import render_grid_png
-
-        doc = yaml.safe_load(scenario.read_text())
-        render_grid_png(
-            sk.grid,
-            out / "sketch.png",
-            places={n: np.asarray(v["prior"]) for n, v in doc["places"].items()},
-            title=f"sketch ({quality}, seed {seed})",
+    with output_dir(out, "--out") as tmp:
+        scenario_tmp = write_sketch_scenario(
+            tmp,
+            sk,
+            world_yaml=world.resolve(),
+            places=pl,
+            start=start_name,
+            tasks=goal_names,
+            trials=trials,
+            name=f"{world.parent.name or world.stem} sketch ({quality}, seed {seed})",
         )
-        console.print(f"picture: {out / 'sketch.png'}", markup=False)
+        scenario = out / scenario_tmp.relative_to(tmp)
+        console.print(
+            f"sketch: [green]{out / 'sketch.yaml'}[/green] ({quality}, seed {seed}, rotated "
+            f"{np.degrees(sk.warp.rotation):.1f} deg), exact map: {out / 'warp.json'}",
+            highlight=False,
+        )
+        if png:
+            from toponav.viz.maps import render_grid_png
+
+            doc = yaml.safe_load(scenario_tmp.read_text())
+            render_grid_png(
+                sk.grid,
+                tmp / "sketch.png",
+                places={n: np.asarray(v["prior"]) for n, v in doc["places"].items()},
+                title=f"sketch ({quality}, seed {seed})",
+            )
+            console.print(f"picture: {out / 'sketch.png'}", markup=False)
     console.print(f"run it with: toponav run {scenario}", markup=False)

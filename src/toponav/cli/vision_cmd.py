@@ -40,7 +40,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from toponav.cli.outputs import check_output_dir, check_output_file, check_seed
+from toponav.cli.outputs import check_output_dir, check_output_file, check_seed, output_dir
 from toponav.core.errors import ConfigError, MapFormatError, ToponavError
 from toponav.core.fileio import atomic_path, atomic_write_text
 
@@ -250,16 +250,16 @@ def record_cmd(
     if lighting_change:
         drives.append((f"query-{query_lighting}", q_poses, replace(spec, lighting=_lighting(query_lighting)),
                        seed + 2, query_lighting))  # fmt: skip
-    out.mkdir(parents=True, exist_ok=True)
-    for name, poses, sp, sd, lt in drives:
-        meta = {"scenario": sc.name, "drive": name, "seed": sd, "every": every, "lighting": lt,
-                "camera": _spec_dict(sp), "frames": len(poses)}  # fmt: skip
-        record_drive(out / name, poses, sp, world, sd, meta)
-        console.print(f"{name}: {len(poses)} frames -> {out / name}", markup=False)
     length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
     dataset = {"scenario": sc.name, "route_length_m": round(length, 2), "every": every,
                "reference": "reference", "queries": [d[0] for d in drives[1:]]}  # fmt: skip
-    atomic_write_text(out / "dataset.json", json.dumps(dataset, indent=2) + "\n")
+    with output_dir(out, "--out") as tmp:  # an interrupted recording leaves the old folder as it was
+        for name, poses, sp, sd, lt in drives:
+            meta = {"scenario": sc.name, "drive": name, "seed": sd, "every": every, "lighting": lt,
+                    "camera": _spec_dict(sp), "frames": len(poses)}  # fmt: skip
+            record_drive(tmp / name, poses, sp, world, sd, meta)
+            console.print(f"{name}: {len(poses)} frames -> {out / name}", markup=False)
+        atomic_write_text(tmp / "dataset.json", json.dumps(dataset, indent=2) + "\n")
 
 
 @vision_app.command("retrieval")

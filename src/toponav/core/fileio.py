@@ -6,6 +6,13 @@ is never replaced: a character or block device (``/dev/null``, ``/dev/stdout``),
 a FIFO or a socket is opened and written plainly, and ``-`` means standard
 output. A symlink is followed: its resolved target is written (atomically when
 that is a regular file) and the link itself is kept.
+
+An output *folder* (a report, a recorded drive, a benchmark's figures) is
+written the same way as a whole: :func:`atomic_dir` fills a temporary folder
+beside the target and moves it into place at the end, so a folder never mixes
+the files of two runs and an interrupted run leaves the old folder as it was.
+Such a folder carries a marker file (:data:`OUTPUT_MARKER`); a folder without
+it that holds files is never replaced (it may be the user's own).
 """
 
 from __future__ import annotations
@@ -21,6 +28,8 @@ from collections.abc import Iterator
 from pathlib import Path
 
 STDOUT = "-"
+OUTPUT_MARKER = ".toponav-output"
+"""File in every output folder toponav wrote: such a folder may be replaced as a whole by the next run."""
 
 
 def is_stdout(path: str | Path) -> bool:
@@ -130,3 +139,93 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
 def atomic_write_text(path: str | Path, text: str) -> None:
     """Write UTF-8 ``text`` to ``path`` (see :func:`atomic_write_bytes`)."""
     atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def output_dir_problem(path: str | Path) -> str | None:
+    """Why the folder ``path`` cannot be replaced by :func:`atomic_dir`, or ``None`` when it can.
+
+    A missing path, an empty folder and a folder toponav wrote (it holds
+    :data:`OUTPUT_MARKER`) can be replaced; anything else, and the current
+    folder or one above it, cannot.
+    """
+    p = Path(os.path.realpath(path))
+    if not p.exists():
+        return None
+    if not p.is_dir():
+        return "exists and is not a folder"
+    cwd = Path.cwd().resolve()
+    if p == cwd or p in cwd.parents:
+        return "is the current folder (or holds it); name a new folder"
+    try:
+        entries = [e.name for e in os.scandir(p)]
+    except OSError as err:
+        return f"cannot list it: {err.strerror or err}"
+    if entries and OUTPUT_MARKER not in entries:
+        return (
+            f"holds {len(entries)} file(s) toponav did not write; name a new or empty folder "
+            f"(the folder is replaced as a whole)"
+        )
+    return None
+
+
+def _copy_into(src: Path, dst: Path) -> None:
+    """Copy the tree ``src`` to ``dst``, hard-linking files where the file system allows it."""
+
+    def link_or_copy(a: str, b: str) -> None:
+        try:
+            os.link(a, b)
+        except OSError:
+            shutil.copy2(a, b)
+
+    if src.is_dir():
+        shutil.copytree(src, dst, copy_function=link_or_copy, symlinks=True)
+    else:
+        link_or_copy(str(src), str(dst))
+
+
+@contextlib.contextmanager
+def atomic_dir(path: str | Path, *, keep: tuple[str, ...] = ()) -> Iterator[Path]:
+    """Yield a new, empty temporary folder; on success it replaces the folder ``path`` as a whole.
+
+    The temporary folder sits beside ``path`` (same file system, same depth, so
+    relative links out of it stay right) and holds :data:`OUTPUT_MARKER`. At
+    the end the old folder, if any, is moved aside, the new one moved in and
+    the old one deleted. On an exception (Ctrl-C included) the temporary
+    folder is deleted and ``path`` is left as it was. ``keep`` names entries of
+    the old folder (a cache) copied into the new one before the work. A
+    symlink to a folder keeps pointing where it did: its target is replaced.
+
+    Raises :class:`FileExistsError` when the folder cannot be replaced (see
+    :func:`output_dir_problem`).
+    """
+    dest = Path(os.path.realpath(path))
+    problem = output_dir_problem(dest)
+    if problem is not None:
+        raise FileExistsError(errno.EEXIST, problem, str(path))
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".toponav-new", dir=dest.parent))
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)
+        (tmp / OUTPUT_MARKER).write_text("written by toponav: the next run into this folder replaces it as a whole\n")
+        for name in keep:
+            old = dest / name
+            if old.exists():
+                _copy_into(old, tmp / name)
+        yield tmp
+        old_aside = None
+        if dest.exists():
+            old_aside = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", suffix=".toponav-old", dir=dest.parent))
+            os.replace(dest, old_aside / "old")
+        try:
+            os.replace(tmp, dest)
+        except BaseException:
+            if old_aside is not None:
+                os.replace(old_aside / "old", dest)
+            raise
+        if old_aside is not None:
+            shutil.rmtree(old_aside, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise

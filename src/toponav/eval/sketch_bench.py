@@ -305,7 +305,7 @@ def run_sketch_bench(
             sketches_doc[f"{bw.name}/{spec.label}"] = {
                 "quality": spec.quality,
                 "seed": spec.seed,
-                "scenario": str(base),
+                "scenario": str(base.relative_to(out)),  # relative: the folder is moved in place at the end
                 "rotation_deg": math.degrees(sk.warp.rotation),
                 "detected_direction_deg": math.degrees(phi),
             }
