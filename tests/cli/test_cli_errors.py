@@ -225,3 +225,17 @@ def test_toponav_error_without_message_still_names_something(capsys, monkeypatch
     monkeypatch.setattr(cli_main, "_run_with_progress", bare)
     err = _one_error(capsys, cli_main.main(["run", DEMO]))
     assert err == "error: ToponavError"
+
+
+def test_seeds_are_lazy_even_when_the_limit_is_lifted(scenario_dir, good_yaml):
+    """A billion trials, allowed: the seeds are a range, not a list built up front."""
+    import time
+
+    _, write = scenario_dir
+    sc = load_scenario(write(good_yaml))
+    t0 = time.perf_counter()
+    big = sc.with_overrides(trials=10**9, seed=5, max_trials=10**9)
+    assert isinstance(big.seeds, range) and len(big.seeds) == 10**9 and big.seeds[-1] == 10**9 + 4
+    assert time.perf_counter() - t0 < 1.0
+    doc = good_yaml.replace("trials: 2", "trials: 1000000000")
+    assert isinstance(load_scenario(write(doc), max_trials=10**9).seeds, range)

@@ -8,13 +8,13 @@ from toponav.eval.scenario import load_scenario
 def test_good_scenario_loads(scenario_dir, good_yaml):
     _, write = scenario_dir
     sc = load_scenario(write(good_yaml))
-    assert sc.name == "box" and sc.tasks == ("b", "c") and sc.seeds == (0, 1)
+    assert sc.name == "box" and sc.tasks == ("b", "c") and tuple(sc.seeds) == (0, 1)
     assert sc.same_frame and sc.prior.grid is sc.world
     np.testing.assert_allclose(sc.start_world, [1.5, 1.5, 0.0])
     assert sc.robot.lidar.beams == 180 and sc.robot.radius == 0.2
     assert sc.goal("b").name == "b"
     o = sc.with_overrides(trials=3, seed=10)
-    assert o.seeds == (10, 11, 12)
+    assert tuple(o.seeds) == (10, 11, 12)
 
 
 @pytest.mark.parametrize(

@@ -433,7 +433,7 @@ def test_scenario_is_written_and_loads(tmp_path, world_yaml):
     np.testing.assert_allclose(sc.start_world, [2.0, 4.0, 0.0])
     np.testing.assert_allclose(sc.start_hint.pose, [*sc.places["A"].prior, sk.warp.rotation], atol=1e-12)
     assert sc.start_hint.std == (0.1, 0.1, 0.05)
-    assert sc.tasks == ("B", "C", "A") and sc.method == "metric" and sc.seeds == (0, 1, 2)
+    assert sc.tasks == ("B", "C", "A") and sc.method == "metric" and tuple(sc.seeds) == (0, 1, 2)
     assert sc.robot.radius == 0.2 and sc.time_per_task_s == 120 and sc.success_radius == 0.5
     warp_doc = json.loads((out / "warp.json").read_text())
     assert SketchWarp.from_dict(warp_doc) == sk.warp

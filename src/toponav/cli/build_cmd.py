@@ -83,6 +83,9 @@ def floorplan_cmd(
     nav2_route: Annotated[
         Path | None, typer.Option(help="Also write the map as a Nav2 Route Server graph (GeoJSON).")
     ] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="Import an image that looks like a photograph, not a drawn plan.")
+    ] = False,
 ) -> None:
     """Import a floor plan and build its topometric map: junctions, rooms, doors, guide points, anchors."""
     from toponav.maps.floorplan import import_floorplan
@@ -96,7 +99,7 @@ def floorplan_cmd(
     sp = _floats(scale_points, 5, "--scale-points") if scale_points is not None else None
     pl = read_places(places) if places is not None else {}
     cfg = FloorPlanGraphConfig(robot_radius=robot_radius, node_radius=node_radius)
-    plan = import_floorplan(image, resolution, scale_points=sp)
+    plan = import_floorplan(image, resolution, scale_points=sp, force=force)
     t1 = time.perf_counter()
     tm = build_floorplan_topomap(plan.grid, pl, cfg)
     tm.attrs["plan"]["image"] = str(image)

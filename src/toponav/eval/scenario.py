@@ -8,6 +8,7 @@ line naming the file, the field and what was expected.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -260,7 +261,8 @@ class Scenario:
     method: str
     params: dict[str, Any]
     robot: RobotSpec
-    seeds: tuple[int, ...]
+    seeds: Sequence[int]
+    """The trials' seeds: the scenario's ``seeds`` list, or a lazy ``range`` (never a list of a billion)."""
     time_per_task_s: float
     success_radius: float
     dt: float
@@ -304,7 +306,7 @@ class Scenario:
                 raise ScenarioError(f"{self.path}: trials: {_too_many(n, max_trials)}")
             if first < 0:
                 raise ScenarioError(f"{self.path}: seed: expected a seed >= 0, got {first}")
-            seeds = tuple(range(first, first + n))
+            seeds = range(first, first + n)
         new_method = method or self.method
         if new_method not in NAVIGATORS:
             raise ScenarioError(f"unknown method {new_method!r}; known: {', '.join(NAVIGATORS.names())}")
@@ -495,7 +497,7 @@ def scenario_from_model(
         if check_places:
             _check_on_free(world, to, "faults.kidnap.to", path)
         kidnap = (float(kn.at_s), to)
-    seeds = tuple(model.seeds) if model.seeds else tuple(range(model.trials))
+    seeds = tuple(model.seeds) if model.seeds else range(model.trials)
     same_frame = prior_path is not None and prior_path.resolve() == world_path.resolve()
     hint = StartHint(pose=start_prior if st.known else None, std=tuple(st.std), place=st.place)
     return Scenario(

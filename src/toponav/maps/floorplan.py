@@ -32,6 +32,11 @@ into pixels by the plan's scale:
 
 Door gaps survive: only gaps narrower than ``gap_close`` close inside the
 building, and nothing a robot can pass is that narrow.
+
+Before any of this, an image that looks like a photograph rather than a
+drawing is refused (:func:`plan_image_statistics`, :func:`photo_reason`;
+``force=True`` imports it anyway): a drawn plan is paper and ink, a photo
+spreads over the grey levels and has few long straight strokes.
 """
 
 from __future__ import annotations
@@ -245,12 +250,75 @@ def _as_grey(image) -> tuple[np.ndarray, str]:
     return a, "array"
 
 
+PHOTO_ENTROPY_BITS = 3.5
+"""A plan image is a photograph when its grey-level entropy (32 levels) reaches this [bits] ..."""
+PHOTO_PAPER_SHARE = 0.5
+"""... and less than this share of its pixels lies in its 3 most common grey levels (paper, ink, grey) ..."""
+PHOTO_STROKE_SHARE = 0.35
+"""... and less than this share of its edge pixels lies on long straight strokes (walls).
+
+Measured (docs/floorplans.md): the plans of the shared data and the bundled worlds, also as
+JPEG and as simulated scans, have an entropy <= 2.7 bits (3.7 for CMU Wean Hall's grey
+occupancy map) and a paper share >= 0.78 (0.50); skimage's photographs (coffee, astronaut,
+camera, chelsea, rocket, grass, gravel, coins, page, immunohistochemistry) >= 3.6 bits and <= 0.42."""
+
+
+def plan_image_statistics(grey: np.ndarray) -> dict:
+    """What tells a drawn plan from a photograph, on a grey image ``(H, W)`` of levels 0..255.
+
+    Returns ``entropy_bits`` (of the 32-level histogram after a 3 x 3 median,
+    which a scan's noise and JPEG ringing barely move), ``paper_share`` (share
+    of the pixels in the 3 most common of those levels) and ``stroke_share``
+    (share of the Canny edge pixels on straight segments at least 2 % of the
+    image's longer side long, probabilistic Hough). Images are measured at
+    most 1000 px on their longer side.
+    """
+    import cv2
+
+    g = np.clip(np.rint(np.asarray(grey, dtype=np.float64)), 0, 255).astype(np.uint8)
+    H, W = g.shape
+    scale = 1000.0 / max(H, W)
+    if scale < 1.0:
+        g = cv2.resize(g, (max(2, int(W * scale)), max(2, int(H * scale))), interpolation=cv2.INTER_AREA)
+    m = cv2.medianBlur(g, 3)
+    hist = np.bincount((m >> 3).ravel(), minlength=32).astype(np.float64)
+    p = hist[hist > 0] / hist.sum()
+    entropy = float(-(p * np.log2(p)).sum())
+    paper = float(np.sort(hist)[-3:].sum() / hist.sum())
+    edges = cv2.Canny(g, 50, 150)
+    n_edges = int(np.count_nonzero(edges))
+    stroke = 0.0
+    if n_edges:
+        length = max(15, int(0.02 * max(g.shape)))
+        lines = cv2.HoughLinesP(edges, 1, np.pi / 180, threshold=length // 2, minLineLength=length, maxLineGap=1)
+        on = np.zeros_like(edges)
+        if lines is not None:
+            for x1, y1, x2, y2 in lines.reshape(-1, 4):
+                cv2.line(on, (int(x1), int(y1)), (int(x2), int(y2)), 255, 3)
+        stroke = float(np.count_nonzero(edges & on)) / n_edges
+    return {"entropy_bits": entropy, "paper_share": paper, "stroke_share": stroke}
+
+
+def photo_reason(stats: dict) -> str | None:
+    """Why an image with :func:`plan_image_statistics` ``stats`` looks like a photograph, or ``None``."""
+    e, paper, stroke = stats["entropy_bits"], stats["paper_share"], stats["stroke_share"]
+    if e >= PHOTO_ENTROPY_BITS and paper < PHOTO_PAPER_SHARE and stroke < PHOTO_STROKE_SHARE:
+        return (
+            f"it looks like a photograph, not a drawn floor plan: grey-level entropy {e:.2f} bits"
+            f" (plans < {PHOTO_ENTROPY_BITS:g}), {100 * paper:.0f} % of the pixels in its 3 main grey levels"
+            f" (plans >= {100 * PHOTO_PAPER_SHARE:.0f} %), {100 * stroke:.0f} % of its edges on long straight"
+            f" strokes (plans >= {100 * PHOTO_STROKE_SHARE:.0f} %)"
+        )
+    return None
+
+
 def import_floorplan(
     image,
     resolution: float | None = None,
     *,
     scale_points=None,
     config: FloorPlanConfig | None = None,
+    force: bool = False,
 ) -> FloorPlan:
     """Read a floor plan and clean it into a navigable grid.
 
@@ -268,6 +336,8 @@ def import_floorplan(
         e.g. the ends of the scale bar.
     config
         Cleaning parameters.
+    force
+        Import an image that looks like a photograph (:func:`photo_reason`) anyway.
 
     Returns
     -------
@@ -280,7 +350,8 @@ def import_floorplan(
     ConfigError
         Neither or both of ``resolution`` and ``scale_points``, or bad values.
     FloorPlanError
-        Unreadable image; no walls; at this scale the building is
+        Unreadable image; an image that looks like a photograph (unless
+        ``force``); no walls; at this scale the building is
         implausibly small or large (``config.building_size``), or its rooms
         and corridors implausibly narrow or wide (``config.typical_width``);
         no free space inside the building.
@@ -306,6 +377,11 @@ def import_floorplan(
             f"{source}: at {res:.4g} m/pixel the whole {W} x {H} px plan is {W * res:.3g} x {H * res:.3g} m,"
             f" smaller than a building ({lo:g} m at least); check the scale"
         )
+
+    looks = plan_image_statistics(grey)
+    reason = photo_reason(looks)
+    if reason is not None and not force:
+        raise FloorPlanError(f"{source}: {reason}; import it anyway with --force (force=True)")
 
     ink, threshold, inverted = K.binarise(grey, cfg.threshold, cfg.invert)
     k = max(1, int(cfg.min_cell / res + 1e-9))
@@ -382,6 +458,8 @@ def import_floorplan(
         "mark_pixels": int(marks.sum()),
         "free_area": float(free.sum() * cell * cell),
         "typical_width": typical,
+        "looks": looks,
+        "forced": bool(reason is not None and force),
         "config": _plain(asdict(cfg)),
     }
     grid = OccupancyGrid(data[::-1].copy(), geometry, meta=dict(stats))
