@@ -275,7 +275,8 @@ def test_gzip_plain_truncated_and_corrupt(tmp_path):
     mid = len(data) // 2
     corrupt.write_bytes(data[:mid] + bytes(100) + data[mid + 100 :])
     bad = read_carmen(corrupt)
-    assert bad.report.truncated and any("corrupt" in n for n in bad.report.notes)
+    assert bad.report.corrupt and not bad.report.truncated and any("corrupt" in n for n in bad.report.notes)
+    assert "corrupt at byte" in bad.report.summary() and "truncated" not in bad.report.summary()
     assert 0 < len(bad) < 40
     np.testing.assert_allclose(bad.t, np.arange(len(bad)))
     head_only = tmp_path / "head.log.gz"
@@ -372,3 +373,45 @@ def test_reference_from_another_log_and_subset(tmp_path):
         log.with_reference_from(read_carmen(late, poses="corrected"))
     with pytest.raises(MapFormatError, match="no reference"):
         log.with_reference_from(read_carmen(late, poses="raw"))
+
+
+def _flip_bit(data: bytes, at: int) -> bytes:
+    b = bytearray(data)
+    b[at] ^= 0x10
+    return bytes(b)
+
+
+def test_bit_flipped_gzip_is_corruption_and_most_lost_is_an_error(tmp_path):
+    from toponav.io.logs import read_log
+
+    rng = np.random.default_rng(1)
+    lines = [fl(rng.uniform(0.5, 20.0, 180), pose=(0.1 * i, 0.0, 0.0), t=float(i)) for i in range(300)]
+    data = write(tmp_path, "z.log.gz", lines, compress=True).read_bytes()
+    early = tmp_path / "early.log.gz"
+    for at in range(len(data) // 20, len(data) // 4):  # a flip the decoder notices (some decode silently)
+        early.write_bytes(_flip_bit(data, at))
+        r = read_carmen(early).report
+        if r.corrupt:
+            break
+    assert r.corrupt and not r.truncated and r.lost_share() > 0.5
+    with pytest.raises(MapFormatError, match=r"early.log.gz: gzip stream corrupt at byte \d+ of \d+: only \d+ scans"):
+        read_log(early)
+    with pytest.raises(MapFormatError, match="--allow-partial"):
+        read_log(early)
+    part = read_log(early, allow_partial=True)
+    assert 0 < len(part) < 150
+    late = tmp_path / "late.log.gz"
+    late.write_bytes(_flip_bit(data, len(data) - 7))  # the CRC-32: everything decodes, the check fails
+    log = read_log(late)
+    assert log.report.corrupt and len(log) >= 270 and log.report.lost_share() < 0.5
+
+
+def test_most_lines_malformed_is_an_error(tmp_path):
+    from toponav.io.logs import read_log
+
+    good = [fl(RANGES, t=float(i)) for i in range(3)]
+    bad = ["FLASER 180 1.0 x y"] * 10
+    p = write(tmp_path, "mostly_bad.log", good + bad)
+    with pytest.raises(MapFormatError, match="10 malformed lines: only 3 scans read, about 77 % of the log lost"):
+        read_log(p)
+    assert len(read_log(p, allow_partial=True)) == 3

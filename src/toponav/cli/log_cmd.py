@@ -76,9 +76,17 @@ ReferenceTopic = Annotated[
     str | None,
     typer.Option(help="Bags: a pose topic (Odometry, PoseStamped, PoseWithCovarianceStamped) to score against."),
 ]
+AllowPartial = Annotated[
+    bool,
+    typer.Option(
+        "--allow-partial", help="Use a log of which most was lost (a corrupt gzip, most lines malformed) anyway."
+    ),
+]
 
 
-def _read(log_path: Path, poses: str, max_scans: int | None, **topics: str | None):
+def _read(
+    log_path: Path, poses: str, max_scans: int | None, allow_partial: bool = False, **topics: str | None
+):
     from toponav.io.logs import read_log
     from toponav.io.rosbag import is_bag
 
@@ -90,7 +98,7 @@ def _read(log_path: Path, poses: str, max_scans: int | None, **topics: str | Non
     if given and not is_bag(log_path):
         option = "--" + next(iter(given)).replace("_", "-")
         raise ConfigError(f"{option}: only for ROS bags, and {log_path} is a text log")
-    log = read_log(log_path, poses=poses, max_scans=max_scans, **given)
+    log = read_log(log_path, poses=poses, max_scans=max_scans, allow_partial=allow_partial, **given)
     console.print(log.report.summary(), highlight=False)
     if log.report.format == "rosbag":  # which topics and frames were taken matters to the user
         for note in log.report.notes:
@@ -133,8 +141,8 @@ def info_cmd(
         console.print(table)
         doc["topics"] = [{"topic": t, "type": mt, "messages": n} for t, mt, n in topics]
     try:
-        log = _read(
-            log_path, "auto", None, scan_topic=scan_topic, odom_topic=odom_topic, reference_topic=reference_topic
+        log = _read(  # info reports a damaged log rather than refusing it
+            log_path, "auto", None, True, scan_topic=scan_topic, odom_topic=odom_topic, reference_topic=reference_topic
         )
     except (ConfigError, MapFormatError) as err:
         if "topics" not in doc:
@@ -199,6 +207,7 @@ def map_cmd(
     ] = None,
     seed: Annotated[int, typer.Option(help="Seeds --odom-noise.")] = 0,
     poses_out: Annotated[Path | None, typer.Option(help="With --scan-match: write the corrected poses (JSON).")] = None,
+    allow_partial: AllowPartial = False,
 ) -> None:
     """Build an occupancy grid from a log with its own poses and write it as a ROS map.
 
@@ -216,7 +225,13 @@ def map_cmd(
         raise ConfigError("--odom-noise and --poses-out: only with --scan-match")
     noise = None if odom_noise is None else _floats(odom_noise, 2, "--odom-noise")
     log = _read(
-        log_path, poses, max_scans, scan_topic=scan_topic, odom_topic=odom_topic, reference_topic=reference_topic
+        log_path,
+        poses,
+        max_scans,
+        allow_partial,
+        scan_topic=scan_topic,
+        odom_topic=odom_topic,
+        reference_topic=reference_topic,
     )
     if noise is not None and (log.reference is None or log.raw_odometry):
         raise ConfigError("--odom-noise: only for a corrected log (its odometry is made from the reference)")
@@ -365,6 +380,7 @@ def localize_cmd(
     ] = False,
     duration: Annotated[float, typer.Option(help="With --starts: log time [s] of each run.")] = 120.0,
     kidnap_after: Annotated[float, typer.Option(help="With --kidnap: when [s into the run] to kidnap.")] = 60.0,
+    allow_partial: AllowPartial = False,
 ) -> None:
     """Run MCL over a log on a map; exit 1 when the run diverged (or, on a raw log, never converged).
 
@@ -399,6 +415,7 @@ def localize_cmd(
             kidnap,
             duration,
             kidnap_after,
+            allow_partial,
         )
         return
     noise = _floats(odom_noise, 2, "--odom-noise")
@@ -410,7 +427,13 @@ def localize_cmd(
         raise MapFormatError(f"{map_path}: no such map file")
     grid = load_map(map_path)
     log = _read(
-        log_path, poses, max_scans, scan_topic=scan_topic, odom_topic=odom_topic, reference_topic=reference_topic
+        log_path,
+        poses,
+        max_scans,
+        allow_partial,
+        scan_topic=scan_topic,
+        odom_topic=odom_topic,
+        reference_topic=reference_topic,
     )
     if reference_log is not None:
         if not reference_log.exists():
@@ -468,6 +491,7 @@ def _lost_and_found(
     kidnap: bool,
     duration: float,
     kidnap_after: float,
+    allow_partial: bool = False,
 ) -> None:
     """``log localize --global --starts K [--start-times ...] [--kidnap]``."""
     from dataclasses import replace
@@ -493,7 +517,7 @@ def _lost_and_found(
     if not map_path.exists():
         raise MapFormatError(f"{map_path}: no such map file")
     grid = load_map(map_path)
-    log = _read(log_path, poses, max_scans)
+    log = _read(log_path, poses, max_scans, allow_partial)
     if log.reference is None or log.raw_odometry or not np.all(np.isfinite(log.reference)):
         raise ConfigError("--starts: needs a corrected log (a reference pose at every scan) to score against")
     clock, clock_kind = log_clock(log, cfg.nominal_speed)

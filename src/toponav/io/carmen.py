@@ -294,7 +294,7 @@ def read_carmen(
     if len(scans) == 0:
         raise MapFormatError(
             f"{path}: no usable {old_type}/{new_type} scan ({report.lines} lines, "
-            f"{report.n_malformed} malformed{', gzip truncated' if report.truncated else ''})"
+            f"{report.n_malformed} malformed{', ' + report.damage() if report.damage() else ''})"
         )
     return _assemble(path, scans, params, odom_t, odom_xy, report, laser, poses, no_return, range_min)
 

@@ -142,7 +142,7 @@ def read_cmu_log(
     if not t:
         raise MapFormatError(
             f"{path}: no usable L (laser) line ({report.lines} lines, {report.n_malformed} malformed"
-            f"{', gzip truncated' if report.truncated else ''})"
+            f"{', ' + report.damage() if report.damage() else ''})"
         )
     R = np.array(robot)
     rel = relative(R, np.array(laser))

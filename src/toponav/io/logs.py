@@ -8,9 +8,16 @@ them, each with its time stamp, the odometry pose at that instant
 
 Readers never stop at a bad line: every line is counted in a
 :class:`ParseReport` by type; malformed lines (too short, non-numeric
-fields), unknown message types and a truncated gzip stream are counted and
-the reading goes on. Only a log with no usable scan at all raises
-:class:`~toponav.core.errors.MapFormatError`, naming the file.
+fields), unknown message types and a truncated or corrupt gzip stream are
+counted and the reading goes on. A log with no usable scan at all raises
+:class:`~toponav.core.errors.MapFormatError`, naming the file; so does, in
+:func:`read_log`, a log of which most was lost (a gzip stream corrupt early
+on, most message lines malformed) unless ``allow_partial=True``.
+
+A gzip stream that ends before its end-of-stream marker is *truncated* (the
+file was cut); one whose deflate data or checksum does not decode is
+*corrupt* (bytes were changed), and the report names the byte offset where
+the damage starts.
 
 Time stamps are kept as the log writes them. Several classic logs print
 them with six significant digits (``1.13486e+09``) or not at all (``0``),
@@ -22,6 +29,7 @@ time (the file order is the order the robot recorded them in).
 from __future__ import annotations
 
 import gzip
+import os
 import zlib
 from collections import Counter
 from collections.abc import Iterator
@@ -69,8 +77,15 @@ class ParseReport:
     ignored
         Lines of known message types the log model has no use for, per type.
     truncated
-        True when a gzip stream ended early or was corrupt; the lines before the
-        damage were read.
+        True when a gzip stream ended before its end-of-stream marker (the file
+        was cut); the lines before the cut were read.
+    corrupt
+        True when a gzip stream does not decode (changed bytes, a bad
+        checksum); the lines before the damage were read.
+    damage_offset
+        Compressed byte offset where a corrupt stream stops decoding, or None.
+    file_bytes
+        Size of the file [bytes] (0 when unknown).
     nonmonotonic_times
         Consecutive scans whose time stamp does not increase.
     no_return_range
@@ -89,6 +104,9 @@ class ParseReport:
     unknown: Counter = field(default_factory=Counter)
     ignored: Counter = field(default_factory=Counter)
     truncated: bool = False
+    corrupt: bool = False
+    damage_offset: int | None = None
+    file_bytes: int = 0
     nonmonotonic_times: int = 0
     no_return_range: float | None = None
     examples: list[tuple[int, str]] = field(default_factory=list)
@@ -119,6 +137,9 @@ class ParseReport:
             "unknown": dict(sorted(self.unknown.items())),
             "ignored": dict(sorted(self.ignored.items())),
             "truncated": self.truncated,
+            "corrupt": self.corrupt,
+            "damage_offset": self.damage_offset,
+            "lost_share": self.lost_share(),
             "nonmonotonic_times": self.nonmonotonic_times,
             "no_return_range": self.no_return_range,
             "examples": [[n, r] for n, r in self.examples],
@@ -134,11 +155,43 @@ class ParseReport:
             s += f"; {self.n_malformed} malformed"
         if self.n_unknown:
             s += f"; unknown types {dict(self.unknown)}"
-        if self.truncated:
-            s += "; gzip stream truncated"
+        if self.damage():
+            s += f"; {self.damage()}"
         if self.nonmonotonic_times:
             s += f"; {self.nonmonotonic_times} non-increasing time stamps"
         return s
+
+    def damage(self) -> str:
+        """``"gzip stream corrupt at byte N of M"``, ``"gzip stream truncated"`` or ``""``."""
+        if self.corrupt:
+            where = f" at byte {self.damage_offset} of {self.file_bytes}" if self.damage_offset is not None else ""
+            return f"gzip stream corrupt{where}"
+        if self.truncated:
+            return "gzip stream truncated"
+        return ""
+
+    def lost_share(self) -> float:
+        """Estimated share of the log lost: the compressed bytes after the damage of a corrupt
+        stream, or the malformed share of the message lines, whichever is larger (0..1)."""
+        lost = 0.0
+        if self.corrupt and self.damage_offset is not None and self.file_bytes > 0:
+            lost = 1.0 - min(1.0, self.damage_offset / self.file_bytes)
+        messages = sum(v for k, v in self.counts.items() if k not in ("#", "")) + self.n_malformed
+        messages += self.n_unknown + int(sum(self.ignored.values()))
+        if messages:
+            lost = max(lost, self.n_malformed / messages)
+        return float(lost)
+
+    def check_complete(self, n_scans: int, *, allow_partial: bool = False, max_lost: float = 0.5) -> None:
+        """Raise :class:`MapFormatError` when more than ``max_lost`` of the log was lost, unless ``allow_partial``."""
+        lost = self.lost_share()
+        if allow_partial or lost <= max_lost:
+            return
+        what = self.damage() or f"{self.n_malformed} malformed lines"
+        raise MapFormatError(
+            f"{self.path}: {what}: only {n_scans} scans read, about {100 * lost:.0f} % of the log lost;"
+            " pass --allow-partial (allow_partial=True) to use what was read"
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -292,8 +345,8 @@ class RobotLog:
 def iter_text_lines(path: Path, report: ParseReport) -> Iterator[str]:
     """Lines of a plain or gzip-compressed text file, decoded leniently.
 
-    A gzip stream that ends early or is corrupt sets ``report.truncated`` and
-    ends the iteration after the last complete line; the partial line after
+    A gzip stream that ends early sets ``report.truncated``, one that does not
+    decode sets ``report.corrupt`` (and ``report.damage_offset``); either ends the iteration after the last complete line; the partial line after
     it is counted as malformed (type ``"partial"``) and not yielded.
     Concatenated gzip members are read one after another.
     """
@@ -302,6 +355,10 @@ def iter_text_lines(path: Path, report: ParseReport) -> Iterator[str]:
     except OSError as err:
         raise MapFormatError(f"{path}: cannot open log: {err.strerror or err}") from err
     with fh:
+        try:
+            report.file_bytes = os.fstat(fh.fileno()).st_size
+        except OSError:
+            report.file_bytes = 0
         magic = fh.read(2)
         fh.seek(0)
         if magic == b"\x1f\x8b":
@@ -315,10 +372,10 @@ def iter_text_lines(path: Path, report: ParseReport) -> Iterator[str]:
             for raw in complete:
                 yield raw.decode("utf-8", errors="replace").rstrip("\r")
         if pending:
-            if report.truncated:
+            if report.truncated or report.corrupt:
                 # A line cut by the damage can still look complete (a time stamp cut short).
                 report.lines += 1
-                report.bad_line(report.lines, "partial", "last line of a truncated gzip stream, dropped")
+                report.bad_line(report.lines, "partial", f"last line before the damage ({report.damage()}), dropped")
             else:
                 yield pending.decode("utf-8", errors="replace").rstrip("\r")
 
@@ -326,6 +383,7 @@ def iter_text_lines(path: Path, report: ParseReport) -> Iterator[str]:
 def _gunzip_chunks(fh, report: ParseReport) -> Iterator[bytes]:
     d = zlib.decompressobj(wbits=31)
     fed = False  # the current member has received input
+    offset = 0  # compressed bytes handed to the decompressor so far
     while True:
         data = fh.read(_CHUNK)
         if not data:
@@ -344,9 +402,14 @@ def _gunzip_chunks(fh, report: ParseReport) -> Iterator[bytes]:
             try:
                 out = d.decompress(piece)
             except zlib.error as err:
-                report.truncated = True
-                report.notes.append(f"gzip stream is corrupt ({err}); read up to the damage")
+                report.corrupt = True
+                report.damage_offset = offset
+                report.notes.append(
+                    f"gzip stream is corrupt from about byte {offset} of {report.file_bytes} ({err});"
+                    " read up to the damage"
+                )
                 return
+            offset += len(piece) - len(d.unused_data)
             if out:
                 yield out
             if not d.eof:
@@ -454,13 +517,16 @@ def count_nonmonotonic(t: np.ndarray) -> int:
     return int(np.count_nonzero(np.diff(np.asarray(t, dtype=np.float64)) <= 0.0)) if len(t) > 1 else 0
 
 
-def read_log(path: str | Path, **kwargs) -> RobotLog:
+def read_log(path: str | Path, *, allow_partial: bool = False, **kwargs) -> RobotLog:
     """Read a CARMEN or CMU Wean Hall log or a ROS bag, telling them apart.
 
     A ``.bag``, ``.db3`` or ``.mcap`` file, or a folder with a
     ``metadata.yaml``, is a bag (:func:`toponav.io.rosbag.read_bag`); a text
     log is CMU when its first message is an ``L`` or ``O`` line, else
     CARMEN. Keyword arguments go to the reader.
+
+    A log of which more than half was lost (see :meth:`ParseReport.lost_share`)
+    raises :class:`MapFormatError` unless ``allow_partial``.
     """
     path = Path(path)
     from toponav.io.rosbag import is_bag
@@ -468,15 +534,18 @@ def read_log(path: str | Path, **kwargs) -> RobotLog:
     if is_bag(path):
         from toponav.io.rosbag import read_bag
 
-        return read_bag(path, **kwargs)
-    fmt = sniff_log_format(path)
-    if fmt == "cmu":
+        log = read_bag(path, **kwargs)
+    elif sniff_log_format(path) == "cmu":
         from toponav.io.cmu import read_cmu_log
 
-        return read_cmu_log(path, **kwargs)
-    from toponav.io.carmen import read_carmen
+        log = read_cmu_log(path, **kwargs)
+    else:
+        from toponav.io.carmen import read_carmen
 
-    return read_carmen(path, **kwargs)
+        log = read_carmen(path, **kwargs)
+    if kwargs.get("max_scans") is None:  # an excerpt reads only the start: nothing to judge
+        log.report.check_complete(len(log), allow_partial=allow_partial)
+    return log
 
 
 def sniff_log_format(path: Path) -> str:
