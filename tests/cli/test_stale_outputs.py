@@ -26,9 +26,15 @@ def one_task(scenario_dir, good_yaml):
 
 def test_run_report_again_keeps_no_trajectories_of_the_old_seeds(one_task, tmp_path, capsys):
     rep = tmp_path / "rep"
-    assert cli_main.main(["run", str(one_task), "--trials", "2", "--seed", "3", "--workers", "1", "--report", str(rep)]) == 0
+    assert (
+        cli_main.main(["run", str(one_task), "--trials", "2", "--seed", "3", "--workers", "1", "--report", str(rep)])
+        == 0
+    )
     assert sorted(p.name for p in rep.glob("trajectory_seed*.png")) == ["trajectory_seed3.png", "trajectory_seed4.png"]
-    assert cli_main.main(["run", str(one_task), "--trials", "1", "--seed", "7", "--workers", "1", "--report", str(rep)]) == 0
+    assert (
+        cli_main.main(["run", str(one_task), "--trials", "1", "--seed", "7", "--workers", "1", "--report", str(rep)])
+        == 0
+    )
     assert sorted(p.name for p in rep.glob("trajectory_seed*.png")) == ["trajectory_seed7.png"]
     assert json.loads((rep / "results.json").read_text())["seeds"] == [7]
     assert (rep / OUTPUT_MARKER).is_file() and not _leftovers(rep)
@@ -46,8 +52,11 @@ def test_interrupted_report_leaves_the_old_folder_as_it_was(one_task, tmp_path, 
 
     monkeypatch.setattr(report, "write_report", half_then_ctrl_c)
     capsys.readouterr()
-    assert cli_main.main(["run", str(one_task), "--trials", "1", "--seed", "99", "--workers", "1", "--report", str(rep)]) == 130
-    assert capsys.readouterr().err.strip() == "error: interrupted"
+    assert (
+        cli_main.main(["run", str(one_task), "--trials", "1", "--seed", "99", "--workers", "1", "--report", str(rep)])
+        == 130
+    )
+    assert capsys.readouterr().err.strip().splitlines()[-1] == "error: interrupted"
     assert {p.name: p.read_bytes() for p in rep.iterdir()} == before
     assert not _leftovers(rep)
 

@@ -27,12 +27,14 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from toponav.cli.consoles import make_console, progress_console
 from toponav.cli.outputs import check_output_dir, check_output_file, check_seed, output_dir
 
 bench_app = typer.Typer(
     help="Benchmarks: toponav's hot paths beside the libraries a user would otherwise pick.", no_args_is_help=True
 )
-console = Console()
+console = make_console()
+progress_out = progress_console()
 
 
 @bench_app.callback()
@@ -110,7 +112,7 @@ def perf(
     check_output_file(markdown, "--markdown")
     profile = "tiny" if tiny else "quick" if quick else "full"
     names = [n.strip() for n in only.split(",") if n.strip()] if only else None
-    with console.status("starting") as status:
+    with progress_out.status("starting") as status:
         doc = run_suite(profile, names, progress=lambda s: status.update(escape(s)))
     console.print(results_table(doc))
     met, missed, undecided = goal_summary(doc)
@@ -152,9 +154,9 @@ def sketch(
     out: Annotated[Path, typer.Option(help="Folder for the sketches, scenarios, figures and JSON.")] = Path(
         "toponav-bench-sketch"
     ),
-    data: Annotated[
-        Path | None, typer.Option(help="The shared data folder (for the Willow Garage map).")
-    ] = Path("../shared/data"),
+    data: Annotated[Path | None, typer.Option(help="The shared data folder (for the Willow Garage map).")] = Path(
+        "../shared/data"
+    ),
     worlds: Annotated[str | None, typer.Option(help="Comma-separated worlds (office-loop, willow-garage).")] = None,
     trials: Annotated[int, typer.Option(help="Trials per path, sketch and method.")] = 10,
     quick: Annotated[bool, typer.Option("--quick", help="2 trials of the first 2 paths: a smoke run.")] = False,
@@ -182,7 +184,7 @@ def sketch(
             MofNCompleteColumn(),
             TextColumn("runs"),
             TimeElapsedColumn(),
-            console=console,
+            console=progress_out,
         ) as progress:
             bar = progress.add_task("bench sketch", total=total)
 
@@ -199,7 +201,11 @@ def sketch(
         for m, per_q in doc["by_quality"].items():
             parts = [
                 f"{q} {100 * v['success_rate']:.1f} % ({v['successes']}/{v['attempts']})"
-                + (f", scale error {100 * v['scale_error_median']:.1f} %" if v["scale_error_median"] is not None else "")
+                + (
+                    f", scale error {100 * v['scale_error_median']:.1f} %"
+                    if v["scale_error_median"] is not None
+                    else ""
+                )
                 for q, v in per_q.items()
             ]
             console.print(f"{m}: " + "; ".join(parts), highlight=False)
@@ -224,8 +230,8 @@ def floorplan_table(doc: dict) -> Table:
         ("trials", "right"),
         ("legs ok", "right"),
         ("routes ok", "right"),
-        ("mean time", "right"),
-        ("mean path", "right"),
+        ("mean time (ok routes)", "right"),
+        ("mean path (ok routes)", "right"),
         ("failures by reason", "left"),
     ):
         table.add_column(col, justify=just, overflow="fold")
@@ -304,7 +310,11 @@ def floorplan(
     )
     with output_dir(out, "--out") as tmp:
         with Progress(
-            TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console
+            TextColumn("{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            console=progress_out,
         ) as progress:
             task = progress.add_task("preparing worlds", total=None)
 
@@ -434,7 +444,11 @@ def realmaps(
         return
     with output_dir(out, "--out", keep=("cache",)) as tmp:
         with Progress(
-            TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console
+            TextColumn("{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            console=progress_out,
         ) as progress:
             bar = progress.add_task("starting", total=None)
             doc = rm.run_realmaps(

@@ -23,13 +23,14 @@ from typing import Annotated
 
 import typer
 import yaml
-from rich.console import Console
 
+from toponav.cli.consoles import make_console
 from toponav.cli.outputs import check_output_file
 from toponav.core.errors import ConfigError
+from toponav.core.textdoc import load_yaml
 
 build_app = typer.Typer(help="Build maps from priors (floor plans).", no_args_is_help=True)
-console = Console()
+console = make_console()
 
 
 @build_app.callback()
@@ -53,9 +54,9 @@ def read_places(path: Path) -> dict:
     from toponav.topology.build_floorplan import places_from_mapping
 
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as err:
-        raise ConfigError(f"{path}: cannot read the places file ({err.strerror or err})") from None
+        doc = load_yaml(path.read_text(encoding="utf-8"), str(path), ConfigError)
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{path}: cannot read the places file ({getattr(err, 'strerror', None) or err})") from None
     except yaml.YAMLError as err:
         raise ConfigError(f"{path}: not valid YAML: {err}") from None
     if doc is None:

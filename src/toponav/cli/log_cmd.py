@@ -19,21 +19,22 @@ import json
 import math
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 import typer
-from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from toponav.cli.consoles import make_console, progress_console
 from toponav.cli.outputs import check_output_file, check_seed
 from toponav.core.errors import ConfigError, MapFormatError
 from toponav.core.se2 import compose, inverse
 
 log_app = typer.Typer(help="Robot logs: build maps from them, localize along them.", no_args_is_help=True)
-console = Console()
+console = make_console()
+progress_out = progress_console()
 
 
 def _progress() -> Progress:
@@ -43,7 +44,7 @@ def _progress() -> Progress:
         MofNCompleteColumn(),
         TextColumn("scans"),
         TimeElapsedColumn(),
-        console=console,
+        console=progress_out,
         transient=True,
     )
 
@@ -76,6 +77,7 @@ ReferenceTopic = Annotated[
     str | None,
     typer.Option(help="Bags: a pose topic (Odometry, PoseStamped, PoseWithCovarianceStamped) to score against."),
 ]
+Poses = Literal["auto", "corrected", "raw"]
 AllowPartial = Annotated[
     bool,
     typer.Option(
@@ -84,9 +86,7 @@ AllowPartial = Annotated[
 ]
 
 
-def _read(
-    log_path: Path, poses: str, max_scans: int | None, allow_partial: bool = False, **topics: str | None
-):
+def _read(log_path: Path, poses: str, max_scans: int | None, allow_partial: bool = False, **topics: str | None):
     from toponav.io.logs import read_log
     from toponav.io.rosbag import is_bag
 
@@ -186,7 +186,7 @@ def map_cmd(
     out: Annotated[Path, typer.Option("-o", "--out", help="ROS map YAML to write (the PGM goes beside it).")],
     resolution: Annotated[float, typer.Option(help="Cell size [m].")] = 0.05,
     poses: Annotated[
-        str, typer.Option(help="Reader: auto | corrected | raw (is the log's pose a corrected pose?).")
+        Poses, typer.Option(help="Reader: is the log's pose a corrected pose? (auto: it tells).")
     ] = "auto",
     max_range: Annotated[float, typer.Option(help="Returns beyond this [m] add no hit.")] = 40.0,
     free_cap: Annotated[float, typer.Option(help="No-return beams clear free space up to this [m].")] = 10.0,
@@ -351,9 +351,14 @@ def localize_cmd(
     particles: Annotated[int | None, typer.Option(help="Particles (default 2000 tracking, 20000 global).")] = None,
     plot: Annotated[Path | None, typer.Option(help="Write a PNG of the run here.")] = None,
     seed: Annotated[int, typer.Option(help="Seeds the added odometry noise and the filter.")] = 0,
-    poses: Annotated[str, typer.Option(help="Reader: auto | corrected | raw.")] = "auto",
+    poses: Annotated[Poses, typer.Option(help="Reader: is the log's pose a corrected pose?")] = "auto",
     init_pose: Annotated[str | None, typer.Option(help="X,Y,THETA start for a raw log without --global.")] = None,
-    beam_model: Annotated[str, typer.Option(help="auto (product tracking, amcl global) | product | amcl.")] = "auto",
+    beam_model: Annotated[
+        Literal["auto", "product", "amcl"],
+        typer.Option(
+            help="Beam model (auto: product when tracking, amcl when global).",
+        ),
+    ] = "auto",
     temperature: Annotated[
         float | None, typer.Option(help="Product model temperature (default 10 tracking, 30 otherwise).")
     ] = None,

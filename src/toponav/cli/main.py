@@ -20,6 +20,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 import toponav
+from toponav.cli.consoles import make_console, progress_console
 from toponav.cli.outputs import check_output_dir, check_output_file, check_seed, output_dir
 from toponav.core.config import MAX_TRIALS
 from toponav.core.errors import ToponavError
@@ -42,6 +43,13 @@ def _from_interrupt(err: BaseException) -> bool:
 
 
 class _Group(typer.core.TyperGroup):
+    def parse_args(self, ctx, args):
+        # A bare group (`toponav`, `toponav log`) asks for help: print it and exit 0, not 2.
+        if not args and self.no_args_is_help and not ctx.resilient_parsing:
+            typer.echo(ctx.get_help())
+            ctx.exit(0)
+        return super().parse_args(ctx, args)
+
     def invoke(self, ctx):
         try:
             return super().invoke(ctx)
@@ -61,9 +69,10 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,  # help texts give units in [brackets]; never read them as markup
+    context_settings={"help_option_names": ["-h", "--help"]},  # inherited by every subcommand
 )
 worlds_app = typer.Typer(help="The bundled simulated worlds.", no_args_is_help=True)
-app.add_typer(worlds_app, name="worlds")
+app.add_typer(worlds_app, name="worlds", cls=_Group)
 
 
 def _add_subcommands() -> None:
@@ -74,17 +83,18 @@ def _add_subcommands() -> None:
     from toponav.cli.sketch_cmd import sketch_app
     from toponav.cli.vision_cmd import vision_app
 
-    app.add_typer(bench_app, name="bench")
-    app.add_typer(build_app, name="build")
-    app.add_typer(log_app, name="log")
-    app.add_typer(route_app, name="route")
-    app.add_typer(sketch_app, name="sketch")
-    app.add_typer(vision_app, name="vision")
+    app.add_typer(bench_app, name="bench", cls=_Group)
+    app.add_typer(build_app, name="build", cls=_Group)
+    app.add_typer(log_app, name="log", cls=_Group)
+    app.add_typer(route_app, name="route", cls=_Group)
+    app.add_typer(sketch_app, name="sketch", cls=_Group)
+    app.add_typer(vision_app, name="vision", cls=_Group)
 
 
 _add_subcommands()
 
-console = Console()
+console = make_console()
+progress_out = progress_console()
 err_console = Console(stderr=True)
 
 DEMO_WORLD = "office-loop"
@@ -113,14 +123,28 @@ def _summary_table(result) -> Table:
         table.add_column(col, justify="right" if col != "leg" else "left")
     for leg, g in s["per_leg"].items():
         table.add_row(leg, str(g["tasks"]), f"{100 * g['success_rate']:.0f} %")
-    mt = s["mean_time_s"]
-    ml = s["mean_path_length_m"]
     table.add_section()
     table.add_row("all", str(s["tasks"]), f"{100 * s['success_rate']:.1f} %")
-    table.caption = (
-        f"mean time {mt:.1f} s · mean path {ml:.1f} m · " if mt is not None else ""
-    ) + f"collisions {s['collisions']} · failures {s['failures_by_reason'] or 'none'}"
     return table
+
+
+def summary_line(s: dict) -> str:
+    """The run's summary as one plain line (no dict reprs): means over the successful tasks only."""
+    if s["mean_time_s"] is not None:
+        means = (
+            f"over the {s['succeeded']} successful tasks: mean time {s['mean_time_s']:.1f} s,"
+            f" mean path {s['mean_path_length_m']:.1f} m"
+        )
+    else:
+        means = "no successful task (no mean time or path)"
+    reasons = s["failures_by_reason"] or {}
+    failures = ", ".join(f"{k} {v}" for k, v in sorted(reasons.items(), key=lambda kv: (-kv[1], kv[0]))) or "none"
+    return f"{means} · collisions {s['collisions']} · failures: {failures}"
+
+
+def _print_summary(result) -> None:
+    console.print(_summary_table(result))
+    console.print(summary_line(result.summary()), markup=False, highlight=False, soft_wrap=True)
 
 
 def _run_with_progress(scenario, workers: int | None):
@@ -132,7 +156,7 @@ def _run_with_progress(scenario, workers: int | None):
         MofNCompleteColumn(),
         TextColumn("trials"),
         TimeElapsedColumn(),
-        console=console,
+        console=progress_out,
         transient=False,
     ) as progress:
         bar = progress.add_task(f"{scenario.name} ({scenario.method})", total=len(scenario.seeds))
@@ -147,9 +171,16 @@ def _run_with_progress(scenario, workers: int | None):
 
 @app.command()
 def run(
-    scenario: Annotated[Path, typer.Argument(help="Scenario YAML file.")],
+    scenario: Annotated[Path, typer.Argument(metavar="SCENARIO", help="Scenario YAML file.")],
     trials: Annotated[int | None, typer.Option(help="Number of trials (seeds SEED..SEED+N-1).")] = None,
-    method: Annotated[str | None, typer.Option(help="Navigation method, overriding the scenario's.")] = None,
+    method: Annotated[
+        str | None,
+        typer.Option(
+            metavar="METHOD",
+            help="Navigation method overriding the scenario's: metric, topometric, sketch, ... "
+            "(an unknown name is refused before the run, with the list).",
+        ),
+    ] = None,
     json_out: Annotated[Path | None, typer.Option("--json", help="Write the results JSON here.")] = None,
     report: Annotated[Path | None, typer.Option(help="Write report.md, PNGs and results.json here.")] = None,
     workers: Annotated[int | None, typer.Option(help="Worker processes (default: all cores).")] = None,
@@ -177,13 +208,18 @@ def run(
             f"--trials {trials}: above the limit of {max_trials} trials; raise it with --max-trials {trials}"
         )
     check_seed(seed)
+    if method is not None:
+        from toponav.navigation import NAVIGATORS
+
+        if method not in NAVIGATORS:
+            raise ToponavError(f"--method: unknown method {method!r}; known: {', '.join(NAVIGATORS.names())}")
     check_output_file(json_out, "--json")
     check_output_dir(report, "--report")
     sc = load_scenario(scenario, max_trials=max_trials).with_overrides(
         method=method, trials=trials, seed=seed, max_trials=max_trials
     )
     result = _run_with_progress(sc, workers)
-    console.print(_summary_table(result))
+    _print_summary(result)
     if json_out is not None:
         write_results_json(result, json_out)
         console.print(f"results: {escape(str(json_out))}")
@@ -214,7 +250,7 @@ def demo(
         f"{len(sc.seeds)} trials x {len(sc.tasks)} tasks ({' -> '.join([sc.start_hint.place or 'start', *sc.tasks])})"
     )
     result = _run_with_progress(sc, workers)
-    console.print(_summary_table(result))
+    _print_summary(result)
     with output_dir(out, "--out") as tmp:
         write_report(result, tmp)
     console.print(
@@ -241,8 +277,8 @@ def worlds_list() -> None:
 
 @worlds_app.command("export")
 def worlds_export(
-    name: Annotated[str, typer.Argument(help="World name (see `toponav worlds list`).")],
-    dest: Annotated[Path, typer.Argument(help="Folder to write the ROS maps and scenario.yaml into.")],
+    name: Annotated[str, typer.Argument(metavar="NAME", help="World name (see `toponav worlds list`).")],
+    dest: Annotated[Path, typer.Argument(metavar="DEST", help="Folder to write the ROS maps and scenario.yaml into.")],
 ) -> None:
     """Write a bundled world as ROS map files (world, plan), places.yaml and scenario.yaml."""
     from toponav.sim.worlds import export_world
@@ -281,10 +317,21 @@ def main(argv: list[str] | None = None) -> int:
 
     Returns the exit code: 0 success, 1 some tasks failed, 2 bad input or an
     output that cannot be written (any toponav error or ``OSError``), 130
-    interrupted (Ctrl-C).
+    interrupted (Ctrl-C). A usage mistake (an unknown option, a value not
+    among an option's choices) is one ``error:`` line too, with where to find
+    the help, and exit 2.
     """
     try:
-        app(args=argv, prog_name="toponav", standalone_mode=True)
+        rv = app(args=argv, prog_name="toponav", standalone_mode=False)
+    except typer.Abort:  # the command-line parser's word for Ctrl-C (or EOF) at a prompt
+        print_error("interrupted")
+        return 130
+    except typer.TyperException as err:  # usage: unknown option, bad choice, missing argument
+        ctx = getattr(err, "ctx", None)
+        where = f" (see `{ctx.command_path} -h`)" if ctx is not None else ""
+        message = err.format_message() if hasattr(err, "format_message") else str(err)
+        print_error(f"{message}{where}")
+        return 2
     except ToponavError as err:
         print_error(str(err) or type(err).__name__)
         return 2
@@ -297,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
     except (KeyboardInterrupt, _Interrupted):
         print_error("interrupted")
         return 130
-    return 0
+    return rv if isinstance(rv, int) else 0
 
 
 if __name__ == "__main__":

@@ -18,15 +18,15 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
+from toponav.cli.consoles import make_console
 from toponav.cli.outputs import check_output_file
 from toponav.core.errors import MapFormatError, UnknownName, UnknownPlace
 
 route_app = typer.Typer(help="Topological maps as Nav2 route graphs, and routes on them.", no_args_is_help=True)
-console = Console()
+console = make_console()
 
 
 def load_topomap(path: Path):

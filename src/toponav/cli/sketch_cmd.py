@@ -15,18 +15,19 @@ writes a ready ``scenario.yaml`` with the places in both frames.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 import typer
 import yaml
-from rich.console import Console
 
+from toponav.cli.consoles import make_console
 from toponav.cli.outputs import check_output_dir, check_output_file, check_seed, output_dir
 from toponav.core.errors import ConfigError, ToponavError
+from toponav.core.textdoc import load_yaml
 
 sketch_app = typer.Typer(help="Sketch maps: import drawings, synthesise sketches of a world.", no_args_is_help=True)
-console = Console()
+console = make_console()
 
 
 @sketch_app.callback()
@@ -70,9 +71,9 @@ def import_cmd(
 
 def _read_places(path: Path) -> dict[str, tuple[float, float]]:
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as err:
-        raise ConfigError(f"{path}: cannot read the places file ({err.strerror or err})") from None
+        doc = load_yaml(path.read_text(encoding="utf-8"), str(path), ConfigError)
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{path}: cannot read the places file ({getattr(err, 'strerror', None) or err})") from None
     except yaml.YAMLError:
         raise ConfigError(f"{path}: not valid YAML") from None
     if isinstance(doc, dict) and isinstance(doc.get("places"), dict):
@@ -95,7 +96,9 @@ def _read_places(path: Path) -> dict[str, tuple[float, float]]:
 def synth_cmd(
     world: Annotated[Path, typer.Argument(metavar="WORLD.yaml", help="ROS map of the true world.")],
     out: Annotated[Path, typer.Option("-o", "--out", help="Folder for sketch.yaml/pgm, warp.json, scenario.yaml.")],
-    quality: Annotated[str, typer.Option(help="good | fair | poor: how far local scales stray from 1.")] = "fair",
+    quality: Annotated[
+        Literal["good", "fair", "poor"], typer.Option(help="How far the local scales stray from 1.")
+    ] = "fair",
     seed: Annotated[int, typer.Option(help="Seed of the drawing.")] = 0,
     walls: Annotated[
         Path | None, typer.Option(help="ROS map of the walls alone (e.g. plan.yaml); default: the world less clutter.")

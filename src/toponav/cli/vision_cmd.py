@@ -32,20 +32,21 @@ import json
 import math
 from dataclasses import asdict, replace
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import cv2
 import numpy as np
 import typer
-from rich.console import Console
 from rich.table import Table
 
+from toponav.cli.consoles import make_console
 from toponav.cli.outputs import check_output_dir, check_output_file, check_seed, output_dir
 from toponav.core.errors import ConfigError, MapFormatError, ToponavError
 from toponav.core.fileio import atomic_path, atomic_write_text
 
 vision_app = typer.Typer(help="The camera: record drives, measure place recognition.", no_args_is_help=True)
-console = Console()
+console = make_console()
+Lighting = Literal["nominal", "daylight", "dim"]  # sim.camera.LIGHTINGS (not imported here: slow)
 
 DRIVE_SPEED = 0.5  # [m/s], sets the frames' time stamps
 _STEP = 0.05  # [m], path resampling
@@ -187,7 +188,9 @@ def read_drive(folder: Path) -> tuple[np.ndarray, list[Path]]:
 
 
 def read_frame(path: Path) -> np.ndarray:
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    from toponav.maps.image_limits import cv2_imread
+
+    img = cv2_imread(path, cv2.IMREAD_COLOR, MapFormatError)
     if img is None:
         raise MapFormatError(f"{path}: cannot read the frame")
     return np.ascontiguousarray(img[:, :, ::-1])
@@ -209,16 +212,18 @@ def _spec_dict(spec) -> dict:
 # -- commands -------------------------------------------------------------------------------
 @vision_app.command("record")
 def record_cmd(
-    scenario: Annotated[Path, typer.Argument(help="Scenario YAML whose route (start, tasks) is driven.")],
+    scenario: Annotated[
+        Path, typer.Argument(metavar="SCENARIO", help="Scenario YAML whose route (start, tasks) is driven.")
+    ],
     out: Annotated[Path, typer.Option("-o", "--out", help="Folder to write the drives into.")],
     every: Annotated[float, typer.Option(help="Distance travelled between frames, in metres.")] = 0.5,
     seed: Annotated[int, typer.Option(help="Seed of the reference drive; the query drive uses seed + 1.")] = 0,
     offset: Annotated[float, typer.Option(help="Largest lateral offset of the query drive, in metres.")] = 0.25,
     wobble_deg: Annotated[float, typer.Option(help="Largest heading wobble of the query drive, in degrees.")] = 8.0,
-    lighting: Annotated[str, typer.Option(help="Lighting of both drives (nominal, daylight, dim).")] = "nominal",
-    query_lighting: Annotated[str, typer.Option(help="Lighting of the third drive (the query drive again).")] = (
-        "daylight"
-    ),
+    lighting: Annotated[Lighting, typer.Option(help="Lighting of both drives.")] = "nominal",
+    query_lighting: Annotated[
+        Lighting, typer.Option(help="Lighting of the third drive (the query drive again).")
+    ] = "daylight",
     lighting_change: Annotated[
         bool, typer.Option(help="Record the third drive: the query drive under --query-lighting.")
     ] = True,
@@ -264,10 +269,10 @@ def record_cmd(
 
 @vision_app.command("retrieval")
 def retrieval_cmd(
-    folder: Annotated[Path, typer.Argument(help="Folder written by `toponav vision record`.")],
+    folder: Annotated[Path, typer.Argument(metavar="FOLDER", help="Folder written by `toponav vision record`.")],
     json_out: Annotated[Path | None, typer.Option("--json", help="Write the results as JSON here.")] = None,
     descriptors: Annotated[str, typer.Option(help="Comma-separated: bow, fourier, vlad.")] = "bow,fourier,vlad",
-    features: Annotated[str, typer.Option(help="Local features for BoW and VLAD: sift or orb.")] = "sift",
+    features: Annotated[Literal["sift", "orb"], typer.Option(help="Local features for BoW and VLAD.")] = "sift",
     seed: Annotated[int, typer.Option(help="Seed of the vocabularies.")] = 0,
     radius: Annotated[float, typer.Option(help="A retrieval is correct within this distance, in metres.")] = 1.0,
     bow_words: Annotated[int, typer.Option(help="Bag-of-words vocabulary size.")] = 1000,
@@ -282,6 +287,12 @@ def retrieval_cmd(
 
     check_seed(seed)
     check_output_file(json_out, "--json")
+    from toponav.vision.evaluation import DESCRIPTORS
+
+    unknown = [d.strip() for d in descriptors.split(",") if d.strip() and d.strip() not in DESCRIPTORS]
+    if unknown or not descriptors.strip(","):
+        bad = ", ".join(unknown) or "empty list"
+        raise ConfigError(f"--descriptors: unknown {bad}; known: {', '.join(DESCRIPTORS)}")
     ds_file = folder / "dataset.json"
     if not ds_file.is_file():
         raise MapFormatError(f"{folder}: not a recorded dataset (no dataset.json)")

@@ -37,7 +37,8 @@ def report_markdown(result: RunResult, pngs: dict[int, str]) -> str:
         "",
         "## Summary",
         "",
-        "| success rate | tasks | succeeded | mean time [s] | mean path [m] | collisions | failures |",
+        "| success rate | tasks | succeeded | mean time of the successful [s] | mean path of the successful [m] "
+        "| collisions | failures |",
         "|---|---|---|---|---|---|---|",
         f"| {100 * s['success_rate']:.1f} % | {s['tasks']} | {s['succeeded']} | {_fmt(s['mean_time_s'])} | "
         f"{_fmt(s['mean_path_length_m'])} | {s['collisions']} | "
