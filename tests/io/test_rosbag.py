@@ -314,3 +314,29 @@ def test_info_reports_a_bag_it_cannot_read(tmp_path):
     assert "odometry" in json.loads((tmp_path / "i.json").read_text())["error"]
     res = runner.invoke(log_app, ["map", str(tmp_path / "late"), "-o", str(tmp_path / "m.yaml"), "--max-scans", "0"])
     assert isinstance(res.exception, ConfigError) and "--max-scans" in str(res.exception)
+
+
+def test_a_damaged_bag_is_named_corrupt_and_most_lost_is_an_error(tmp_path):
+    from toponav.core.errors import MapFormatError
+
+    good = tmp_path / "good.bag"
+    _write(good, ros1=True)
+    data = good.read_bytes()
+    bad = tmp_path / "bad.bag"
+    found = None
+    for at in range(len(data) // 5, len(data) // 2, max(1, len(data) // 400)):  # a header the reader trips on
+        b = bytearray(data)
+        b[at : at + 8] = b"\xff" * 8
+        bad.write_bytes(bytes(b))
+        try:
+            log = read_log(bad, allow_partial=True)
+        except MapFormatError:
+            continue
+        if log.report.corrupt:
+            found = log
+            break
+    assert found is not None and "bag data corrupt after" in found.report.summary()
+    assert 0 < len(found) < 119
+    if found.report.lost_share() > 0.5:
+        with pytest.raises(MapFormatError, match="--allow-partial"):
+            read_log(bad)

@@ -20,6 +20,7 @@ from scipy import ndimage
 
 from toponav.core.config import MAX_TRIALS
 from toponav.core.errors import ConfigError, MapFormatError, ScenarioError, ToponavError
+from toponav.core.textdoc import load_yaml
 from toponav.core.types import CameraSpec, LidarSpec, LightingSpec, RobotSpec
 from toponav.io.ros_map import load_ros_map
 from toponav.maps.grid import OccupancyGrid
@@ -396,7 +397,7 @@ def load_scenario(path: str | Path, *, check_places: bool = True, max_trials: in
     if not path.is_file():
         raise ScenarioError(f"{path}: scenario file not found")
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = load_yaml(path.read_text(), str(path), ScenarioError)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""

@@ -86,6 +86,8 @@ class ParseReport:
         Compressed byte offset where a corrupt stream stops decoding, or None.
     file_bytes
         Size of the file [bytes] (0 when unknown).
+    expected_messages
+        Messages a bag's index announces on the topics read (0 when unknown).
     nonmonotonic_times
         Consecutive scans whose time stamp does not increase.
     no_return_range
@@ -107,6 +109,7 @@ class ParseReport:
     corrupt: bool = False
     damage_offset: int | None = None
     file_bytes: int = 0
+    expected_messages: int = 0
     nonmonotonic_times: int = 0
     no_return_range: float | None = None
     examples: list[tuple[int, str]] = field(default_factory=list)
@@ -163,6 +166,8 @@ class ParseReport:
 
     def damage(self) -> str:
         """``"gzip stream corrupt at byte N of M"``, ``"gzip stream truncated"`` or ``""``."""
+        if self.corrupt and self.format == "rosbag":
+            return f"bag data corrupt after {self.lines} of {self.expected_messages or '?'} messages"
         if self.corrupt:
             where = f" at byte {self.damage_offset} of {self.file_bytes}" if self.damage_offset is not None else ""
             return f"gzip stream corrupt{where}"
@@ -172,10 +177,13 @@ class ParseReport:
 
     def lost_share(self) -> float:
         """Estimated share of the log lost: the compressed bytes after the damage of a corrupt
-        stream, or the malformed share of the message lines, whichever is larger (0..1)."""
+        stream (for a bag: the announced messages not read), or the malformed share of the
+        message lines, whichever is larger (0..1)."""
         lost = 0.0
         if self.corrupt and self.damage_offset is not None and self.file_bytes > 0:
             lost = 1.0 - min(1.0, self.damage_offset / self.file_bytes)
+        elif self.corrupt and self.expected_messages > 0:
+            lost = 1.0 - min(1.0, self.lines / self.expected_messages)
         messages = sum(v for k, v in self.counts.items() if k not in ("#", "")) + self.n_malformed
         messages += self.n_unknown + int(sum(self.ignored.values()))
         if messages:
@@ -346,7 +354,8 @@ def iter_text_lines(path: Path, report: ParseReport) -> Iterator[str]:
     """Lines of a plain or gzip-compressed text file, decoded leniently.
 
     A gzip stream that ends early sets ``report.truncated``, one that does not
-    decode sets ``report.corrupt`` (and ``report.damage_offset``); either ends the iteration after the last complete line; the partial line after
+    decode sets ``report.corrupt`` (and ``report.damage_offset``); either ends
+    the iteration after the last complete line; the partial line after
     it is counted as malformed (type ``"partial"``) and not yielded.
     Concatenated gzip members are read one after another.
     """

@@ -40,6 +40,7 @@ import yaml
 
 from toponav.core.errors import ConfigError, MapFormatError
 from toponav.core.fileio import atomic_path, atomic_write_bytes, atomic_write_text
+from toponav.core.textdoc import load_yaml
 from toponav.maps.grid import GridGeometry, OccupancyGrid
 
 MODES = ("trinary", "scale", "raw")
@@ -249,6 +250,9 @@ def _read_pnm(path: Path) -> np.ndarray:
 def _read_with_pillow_or_cv2(path: Path) -> tuple[np.ndarray, bool]:
     from PIL import Image
 
+    from toponav.maps.image_limits import check_image_size, cv2_imread
+
+    check_image_size(path, MapFormatError)
     try:
         with Image.open(path) as im:
             im.load()
@@ -259,7 +263,7 @@ def _read_with_pillow_or_cv2(path: Path) -> tuple[np.ndarray, bool]:
         pass
     import cv2
 
-    arr = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    arr = cv2_imread(path, cv2.IMREAD_UNCHANGED, MapFormatError)
     if arr is None:
         raise MapFormatError(f"{path}: not an image that Pillow or OpenCV can read")
     if arr.dtype not in (np.uint8, np.uint16):
@@ -317,7 +321,7 @@ def _read_yaml(path: Path) -> dict[str, Any]:
     except (OSError, UnicodeDecodeError) as err:
         raise MapFormatError(f"{path}: cannot read map YAML ({_one_line(err)})") from None
     try:
-        doc = yaml.safe_load(text)
+        doc = load_yaml(text, str(path), MapFormatError)
     except yaml.YAMLError as err:
         where = ""
         mark = getattr(err, "problem_mark", None)

@@ -248,7 +248,17 @@ def read_bag(
         odom_frames: Counter = Counter()
         edges: dict[str, tuple[str, np.ndarray]] = {}
         dynamic: set[str] = set()
-        for conn, _, raw in reader.messages(connections=conns):
+        report.expected_messages = int(sum(int(getattr(c, "msgcount", 0) or 0) for c in conns))
+        messages = reader.messages(connections=conns)
+        while True:
+            try:
+                conn, _, raw = next(messages)
+            except StopIteration:
+                break
+            except Exception as exc:  # noqa: BLE001 - a damaged chunk or index: keep what came before it
+                report.corrupt = True
+                report.notes.append(f"bag data corrupt after {report.lines} messages ({exc}); read up to the damage")
+                break
             if conn.topic == s_topic and max_scans is not None and len(ranges) >= max_scans:
                 continue
             report.lines += 1

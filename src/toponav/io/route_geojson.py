@@ -41,6 +41,7 @@ import numpy as np
 
 from toponav.core.errors import ConfigError, MapFormatError
 from toponav.core.fileio import atomic_write_text
+from toponav.core.textdoc import load_json
 from toponav.topology.graph import TopoMap, polyline_length
 
 CRS = {"type": "name", "properties": {"name": "urn:ogc:def:crs:EPSG::3857"}}
@@ -125,7 +126,7 @@ def load_route_geojson(path: str | Path) -> TopoMap:
     except (OSError, UnicodeDecodeError) as err:
         raise MapFormatError(f"{p}: cannot read the route graph: {err}") from None
     try:
-        data = json.loads(text)
+        data = load_json(text, str(p), MapFormatError)
     except json.JSONDecodeError as err:
         raise MapFormatError(f"{p}: not valid JSON: {err}") from None
     return topomap_from_geojson(data, source=str(p))

@@ -206,6 +206,9 @@ def read_plan_image(path: str | Path) -> np.ndarray:
     path = Path(path)
     if not path.is_file():
         raise FloorPlanError(f"{path}: no such plan image")
+    from toponav.maps.image_limits import check_image_size, cv2_imread
+
+    check_image_size(path, FloorPlanError)
     try:
         from PIL import Image
 
@@ -220,7 +223,7 @@ def read_plan_image(path: str | Path) -> np.ndarray:
     except Exception:  # noqa: BLE001 - any decoder failure: let OpenCV try
         import cv2
 
-        arr = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        arr = cv2_imread(path, cv2.IMREAD_GRAYSCALE, FloorPlanError)
         if arr is None:
             raise FloorPlanError(f"{path}: not an image that Pillow or OpenCV can read") from None
         return arr.astype(np.float64)

@@ -192,7 +192,10 @@ def read_sketch_image(path: str | Path) -> np.ndarray:
         raise MapFormatError(f"{p}: is a folder, not a sketch image")
     if not p.is_file():
         raise MapFormatError(f"{p}: no such sketch image")
-    arr = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+    from toponav.maps.image_limits import check_image_size, cv2_imread
+
+    check_image_size(p, MapFormatError)
+    arr = cv2_imread(p, cv2.IMREAD_UNCHANGED, MapFormatError)
     if arr is None:
         raise MapFormatError(f"{p}: not an image OpenCV can read")
     if arr.size == 0:

@@ -32,6 +32,7 @@ import numpy as np
 
 from toponav.core.errors import ConfigError, MapFormatError, UnknownName, UnknownPlace
 from toponav.core.fileio import atomic_write_text
+from toponav.core.textdoc import load_json
 
 FORMAT = "toponav.topomap"
 VERSION = 1
@@ -612,7 +613,10 @@ class TopoMap:
         """
         if isinstance(data, str | bytes):
             try:
-                data = json.loads(data)
+                text = data.decode("utf-8") if isinstance(data, bytes) else data
+                data = load_json(text, source, MapFormatError)
+            except UnicodeDecodeError as err:
+                raise MapFormatError(f"{source}: not UTF-8 text: {err}") from None
             except json.JSONDecodeError as err:
                 raise MapFormatError(f"{source}: not valid JSON: {err}") from None
         return _parse(data, source)
