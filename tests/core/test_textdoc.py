@@ -36,10 +36,14 @@ def test_deep_nesting_is_refused_fast(depth):
     assert load_json("[" * MAX_DEPTH + "]" * MAX_DEPTH, "ok.json") is not None
 
 
-def test_deep_block_yaml_is_a_typed_error():
+def test_deep_block_yaml_is_refused_fast():
     text = "".join(" " * i + f"k{i}:\n" for i in range(3000))
-    with pytest.raises((MapFormatError, yaml.YAMLError)):
+    t0 = time.perf_counter()
+    with pytest.raises(MapFormatError, match="block.yaml: indented 2999 spaces deep"):
         load_yaml(text, "block.yaml")
+    assert time.perf_counter() - t0 < 2.0  # 4.5 MB of indentation; libyaml alone took 0.65 s to give up
+    ok = "".join(" " * i + f"k{i}:\n" for i in range(150))
+    assert load_yaml(ok, "ok.yaml") is not None
 
 
 def test_an_alias_bomb_is_refused_before_it_expands():

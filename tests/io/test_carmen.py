@@ -415,3 +415,18 @@ def test_most_lines_malformed_is_an_error(tmp_path):
     with pytest.raises(MapFormatError, match="10 malformed lines: only 3 scans read, about 77 % of the log lost"):
         read_log(p)
     assert len(read_log(p, allow_partial=True)) == 3
+
+
+def test_a_flip_that_decodes_to_garbage_counts_from_the_first_bad_line(tmp_path):
+    from toponav.io.logs import ParseReport
+
+    r = ParseReport("x.log.gz", "carmen", lines=1000, corrupt=True, damage_offset=990, file_bytes=1000)
+    r.counts["FLASER"] = 60
+    r.bad_line(61, "FLASER", "not a number")
+    r.unknown["ODO3"] = 400
+    assert r.lost_share() > 0.9  # the offset says 1 %, the lines after line 61 say otherwise
+    assert "400 lines of unknown types (ODO3 400)" in r.summary() and "{" not in r.summary()
+    clean = ParseReport("y.log", "carmen", lines=1000)
+    clean.counts["FLASER"] = 999
+    clean.bad_line(2, "FLASER", "short")
+    assert clean.lost_share() < 0.01  # one bad line in an undamaged file loses one line

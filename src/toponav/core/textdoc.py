@@ -11,7 +11,6 @@ both with the caller's typed error, naming the file.
 from __future__ import annotations
 
 import json
-import re
 from typing import Any
 
 import numpy as np
@@ -21,23 +20,30 @@ from toponav.core.errors import MapFormatError, ToponavError
 
 MAX_DEPTH = 200
 """Deepest nesting of lists and mappings accepted in a user document."""
-MAX_NODES = 2_000_000
+MAX_NODES = 100_000
+MAX_INDENT = 1000
+"""Deepest indentation [spaces] accepted in a YAML document (block nesting needs one level per indent)."""
 """Most values a YAML document may expand to once its aliases are followed."""
 
-_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
-_YAML_STRING = re.compile(r'"(?:[^"\\\n]|\\.)*"|\'(?:[^\'\n]|\'\')*\'|#[^\n]*')
-_OPEN = np.zeros(256, np.int64)
+_OPEN = np.zeros(256, np.int8)
 _OPEN[[ord("["), ord("{")]] = 1
 _OPEN[[ord("]"), ord("}")]] = -1
 
 
-def _bracket_depth(text: str, strings: re.Pattern) -> int:
-    """Deepest nesting of ``[`` / ``{`` outside strings (and comments)."""
-    bare = strings.sub("", text).encode("utf-8", "replace")
-    if not bare:
-        return 0
-    steps = _OPEN[np.frombuffer(bare, np.uint8)]
-    return int(np.cumsum(steps).max(initial=0))
+def _bracket_depth(text: str) -> int:
+    """Deepest nesting of ``[`` / ``{`` in ``text``, brackets inside strings counted too.
+
+    Counting every bracket keeps this a few milliseconds per megabyte; a real
+    document would need hundreds of unmatched brackets inside its strings to be
+    refused wrongly, and brackets closed inside strings only make the count
+    lenient (the parser's own recursion limit is caught as well).
+    """
+    raw = text.encode("utf-8", "replace")
+    opens = raw.count(b"[") + raw.count(b"{")
+    if opens <= MAX_DEPTH:  # the common case, without a pass in numpy
+        return opens
+    steps = _OPEN[np.frombuffer(raw, np.uint8)]
+    return int(np.cumsum(steps, dtype=np.int32).max(initial=0))
 
 
 def _expanded_size(node, memo: dict[int, int]) -> int:
@@ -56,14 +62,20 @@ def _expanded_size(node, memo: dict[int, int]) -> int:
 
 
 def load_yaml(text: str, source: str, error: type[ToponavError] = MapFormatError) -> Any:
-    """``yaml.safe_load(text)``, refusing documents nested deeper than :data:`MAX_DEPTH` or expanding
-    to more than :data:`MAX_NODES` values; those raise ``error`` naming ``source``.
+    """``yaml.safe_load(text)``, refusing documents nested deeper than :data:`MAX_DEPTH` (or indented
+    deeper than :data:`MAX_INDENT`) or expanding to more than :data:`MAX_NODES` values; those raise
+    ``error`` naming ``source``.
 
     Syntax errors propagate as :class:`yaml.YAMLError` (the caller says where).
     """
-    depth = _bracket_depth(text, _YAML_STRING)
+    depth = _bracket_depth(text)
     if depth > MAX_DEPTH:
         raise error(f"{source}: nested {depth} levels deep (at most {MAX_DEPTH})")
+    indent = 0
+    if " " * (MAX_INDENT + 1) in text:  # only then look line by line
+        indent = max((len(line) - len(line.lstrip(" ")) for line in text.split("\n")), default=0)
+    if indent > MAX_INDENT:
+        raise error(f"{source}: indented {indent} spaces deep (at most {MAX_INDENT})")
     loader_cls = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
     try:
         loader = loader_cls(text)
@@ -86,7 +98,7 @@ def load_json(text: str, source: str, error: type[ToponavError] = MapFormatError
 
     Syntax errors propagate as :class:`json.JSONDecodeError`.
     """
-    depth = _bracket_depth(text, _JSON_STRING)
+    depth = _bracket_depth(text)
     if depth > MAX_DEPTH:
         raise error(f"{source}: nested {depth} levels deep (at most {MAX_DEPTH})")
     try:

@@ -88,6 +88,8 @@ class ParseReport:
         Size of the file [bytes] (0 when unknown).
     expected_messages
         Messages a bag's index announces on the topics read (0 when unknown).
+    first_bad_line
+        Line number of the first malformed line, or None.
     nonmonotonic_times
         Consecutive scans whose time stamp does not increase.
     no_return_range
@@ -110,6 +112,7 @@ class ParseReport:
     damage_offset: int | None = None
     file_bytes: int = 0
     expected_messages: int = 0
+    first_bad_line: int | None = None
     nonmonotonic_times: int = 0
     no_return_range: float | None = None
     examples: list[tuple[int, str]] = field(default_factory=list)
@@ -118,6 +121,8 @@ class ParseReport:
     def bad_line(self, line_no: int, kind: str, reason: str) -> None:
         """Count one malformed line of type ``kind``."""
         self.malformed[kind] += 1
+        if self.first_bad_line is None:
+            self.first_bad_line = line_no
         if len(self.examples) < MAX_EXAMPLES:
             self.examples.append((line_no, f"{kind or 'line'}: {reason}"))
 
@@ -157,7 +162,10 @@ class ParseReport:
         if self.n_malformed:
             s += f"; {self.n_malformed} malformed"
         if self.n_unknown:
-            s += f"; unknown types {dict(self.unknown)}"
+            top = self.unknown.most_common(5)
+            more = len(self.unknown) - len(top)
+            s += f"; {self.n_unknown} lines of unknown types (" + ", ".join(f"{k} {v}" for k, v in top)
+            s += f", {more} more types)" if more else ")"
         if self.damage():
             s += f"; {self.damage()}"
         if self.nonmonotonic_times:
@@ -176,9 +184,10 @@ class ParseReport:
         return ""
 
     def lost_share(self) -> float:
-        """Estimated share of the log lost: the compressed bytes after the damage of a corrupt
-        stream (for a bag: the announced messages not read), or the malformed share of the
-        message lines, whichever is larger (0..1)."""
+        """Estimated share of the log lost (0..1), the largest of: the compressed bytes after the
+        damage of a corrupt stream (for a bag: the announced messages not read); the malformed
+        share of the message lines (with the unknown types, in a corrupt stream); in a corrupt
+        stream, the lines from the first malformed one on."""
         lost = 0.0
         if self.corrupt and self.damage_offset is not None and self.file_bytes > 0:
             lost = 1.0 - min(1.0, self.damage_offset / self.file_bytes)
@@ -187,7 +196,13 @@ class ParseReport:
         messages = sum(v for k, v in self.counts.items() if k not in ("#", "")) + self.n_malformed
         messages += self.n_unknown + int(sum(self.ignored.values()))
         if messages:
-            lost = max(lost, self.n_malformed / messages)
+            # In a corrupt stream the "unknown types" are garbage too.
+            bad = self.n_malformed + (self.n_unknown if self.corrupt else 0)
+            lost = max(lost, bad / messages)
+        if self.corrupt and self.first_bad_line is not None and self.lines:
+            # A flipped bit can decode to garbage for a long way before the decoder notices:
+            # everything from the first bad line on is suspect.
+            lost = max(lost, 1.0 - min(1.0, (self.first_bad_line - 1) / self.lines))
         return float(lost)
 
     def check_complete(self, n_scans: int, *, allow_partial: bool = False, max_lost: float = 0.5) -> None:

@@ -32,6 +32,7 @@ Writing follows ``map_saver``: a binary PGM with free 254, occupied 0, unknown
 from __future__ import annotations
 
 import math
+import reprlib
 from pathlib import Path
 from typing import Any
 
@@ -347,7 +348,7 @@ def _is_number(v) -> bool:
 def _field_error(path: Path, key: str, expected: str, value, present: bool = True) -> MapFormatError:
     if not present:
         return MapFormatError(f"{path}: missing field '{key}': expected {expected}")
-    return MapFormatError(f"{path}: field '{key}': expected {expected}, got {_one_line(repr(value))}")
+    return MapFormatError(f"{path}: field '{key}': expected {expected}, got {_one_line(reprlib.repr(value))}")
 
 
 def _number(doc: dict, key: str, path: Path, *, positive: bool = False) -> float:
