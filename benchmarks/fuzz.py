@@ -15,7 +15,8 @@ truncation; in text, numbers swapped for edge values, lines deleted, swapped
 or repeated; two files spliced). A case passes when the parser returns or
 raises one of toponav's typed errors (:class:`toponav.core.errors.ToponavError`);
 any other exception is *untyped*, and a case that takes more than
-``--timeout`` seconds (1 s) is a *hang*. The summary table counts both per
+``--timeout`` seconds (1 s) of CPU time (or 10 times that of wall time: a
+blocked read) is a *hang*; a hang is run once more before it counts. The summary table counts both per
 parser; ``--save DIR`` keeps the inputs of the failing cases.
 
 The exit code is 1 when any parser had an untyped exception or a hang.
@@ -810,19 +811,23 @@ def run_target(
     alarm = hasattr(signal, "setitimer")
     if alarm:
         old = signal.signal(signal.SIGALRM, _on_alarm)
+        old_prof = signal.signal(signal.SIGPROF, _on_alarm)
     t_start = time.perf_counter()
 
     def attempt(path: Path, knob: float) -> tuple[str, str, float]:
-        t0 = time.perf_counter()
+        # A hang is CPU time: on a shared, loaded machine the wall clock says more about the others.
+        t0 = time.process_time()
         outcome, detail = "ok", ""
         try:
             with _quiet_stderr():
                 if alarm:
-                    signal.setitimer(signal.ITIMER_REAL, timeout)
+                    signal.setitimer(signal.ITIMER_PROF, timeout)  # CPU time of this process
+                    signal.setitimer(signal.ITIMER_REAL, 10 * timeout)  # a blocked read, a sleep
                 try:
                     target.parse(path, knob)
                 finally:
                     if alarm:
+                        signal.setitimer(signal.ITIMER_PROF, 0)
                         signal.setitimer(signal.ITIMER_REAL, 0)
         except Hang:
             outcome = "hang"
@@ -835,7 +840,7 @@ def run_target(
             tb = traceback.extract_tb(err.__traceback__)
             where = next((f"{Path(f.filename).name}:{f.lineno}" for f in reversed(tb) if "toponav" in f.filename), "?")
             detail = f"{type(err).__name__} at {where}: {str(err)[:160]}"
-        dt = time.perf_counter() - t0
+        dt = time.process_time() - t0
         if outcome in ("ok", "typed") and dt > timeout:
             outcome = "hang"
         return outcome, detail, dt
@@ -892,14 +897,16 @@ def run_target(
     finally:
         if alarm:
             signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.setitimer(signal.ITIMER_PROF, 0)
             signal.signal(signal.SIGALRM, old)
+            signal.signal(signal.SIGPROF, old_prof)
         tally.wall_s = time.perf_counter() - t_start
         shutil.rmtree(work, ignore_errors=True)
     return tally
 
 
 def summary_markdown(rows: list[dict]) -> str:
-    head = "| parser | cases | parsed | typed errors | untyped exceptions | hangs (> 1 s) | slowest case | cases/s |\n"
+    head = "| parser | cases | parsed | typed errors | untyped exceptions | hangs (> 1 s CPU) | slowest case (CPU) | cases/s |\n"
     head += "|---|---:|---:|---:|---:|---:|---:|---:|\n"
     return head + "".join(
         f"| {r['parser']} | {r['cases']} | {r['ok']} | {r['typed_errors']} | {r['untyped']} | {r['hangs']} |"

@@ -84,5 +84,5 @@ def test_progress_goes_to_stderr_and_results_stay_whole_when_piped(capsys, scena
     cap = capsys.readouterr()
     assert "seed 0: 1/1 tasks succeeded" in cap.err and "seed 0:" not in cap.out
     lines = cap.out.splitlines()
-    summary = [x for x in lines if x.startswith("over the 1 successful tasks: mean time")]
+    summary = [x for x in lines if x.startswith("over the 1 successful task: mean time")]
     assert len(summary) == 1 and "collisions 0 · failures: none" in summary[0]

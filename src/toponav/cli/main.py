@@ -132,7 +132,8 @@ def summary_line(s: dict) -> str:
     """The run's summary as one plain line (no dict reprs): means over the successful tasks only."""
     if s["mean_time_s"] is not None:
         means = (
-            f"over the {s['succeeded']} successful tasks: mean time {s['mean_time_s']:.1f} s,"
+            f"over the {s['succeeded']} successful task{'s' if s['succeeded'] != 1 else ''}:"
+            f" mean time {s['mean_time_s']:.1f} s,"
             f" mean path {s['mean_path_length_m']:.1f} m"
         )
     else:
