@@ -906,7 +906,8 @@ def run_target(
 
 
 def summary_markdown(rows: list[dict]) -> str:
-    head = "| parser | cases | parsed | typed errors | untyped exceptions | hangs (> 1 s CPU) | slowest case (CPU) | cases/s |\n"
+    head = "| parser | cases | parsed | typed errors | untyped exceptions | hangs (> 1 s CPU) |"
+    head += " slowest case (CPU) | cases/s |\n"
     head += "|---|---:|---:|---:|---:|---:|---:|---:|\n"
     return head + "".join(
         f"| {r['parser']} | {r['cases']} | {r['ok']} | {r['typed_errors']} | {r['untyped']} | {r['hangs']} |"
