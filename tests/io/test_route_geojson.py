@@ -111,6 +111,9 @@ def test_a_hand_drawn_nav2_graph(tmp_path):
         (lambda d: d["features"][5]["geometry"].update(type="Polygon"), "features[5].geometry.type"),
         (lambda d: d["features"][2]["geometry"].update(coordinates=[1.0]), "features[2].geometry.coordinates"),
         (lambda d: d["features"][3].update(properties={"name": "x"}), "features[3]"),
+        # found by benchmarks/fuzz.py: a name that is a list or an object was an unhashable-type TypeError
+        (lambda d: d["features"][4]["properties"]["metadata"].update(name=["a"]), "features[4].properties.metadata.name"),
+        (lambda d: d["features"][4]["properties"]["metadata"].update(name={"a": 1}), "features[4].properties.metadata"),
     ],
 )
 def test_bad_graphs_name_the_field(mutate, field):

@@ -247,6 +247,10 @@ def topomap_from_geojson(data: Any, source: str = "<geojson>") -> TopoMap:
 
     frames = Counter(str(n["props"].get("frame", "map")) for n in nodes.values())
     frame = str(own.get("frame", frames.most_common(1)[0][0]))
+    for n in nodes.values():
+        name = meta_of(n["props"], n["where"]).get("name")
+        if name is not None and not isinstance(name, str | int | float):
+            raise _fail(source, f"{n['where']}.properties.metadata.name", f"expected a name, got {type(name).__name__}")
     names = Counter(meta_of(n["props"], n["where"]).get("name") for n in nodes.values())
     for e in edges:
         for end in ("u", "v"):
