@@ -23,13 +23,14 @@ from typing import Annotated
 
 import typer
 import yaml
-from rich.console import Console
 
+from toponav.cli.consoles import make_console
 from toponav.cli.outputs import check_output_file
 from toponav.core.errors import ConfigError
+from toponav.core.textdoc import load_yaml
 
 build_app = typer.Typer(help="Build maps from priors (floor plans).", no_args_is_help=True)
-console = Console()
+console = make_console()
 
 
 @build_app.callback()
@@ -53,9 +54,9 @@ def read_places(path: Path) -> dict:
     from toponav.topology.build_floorplan import places_from_mapping
 
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as err:
-        raise ConfigError(f"{path}: cannot read the places file ({err.strerror or err})") from None
+        doc = load_yaml(path.read_text(encoding="utf-8"), str(path), ConfigError)
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{path}: cannot read the places file ({getattr(err, 'strerror', None) or err})") from None
     except yaml.YAMLError as err:
         raise ConfigError(f"{path}: not valid YAML: {err}") from None
     if doc is None:
@@ -83,6 +84,9 @@ def floorplan_cmd(
     nav2_route: Annotated[
         Path | None, typer.Option(help="Also write the map as a Nav2 Route Server graph (GeoJSON).")
     ] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="Import an image that looks like a photograph, not a drawn plan.")
+    ] = False,
 ) -> None:
     """Import a floor plan and build its topometric map: junctions, rooms, doors, guide points, anchors."""
     from toponav.maps.floorplan import import_floorplan
@@ -96,7 +100,7 @@ def floorplan_cmd(
     sp = _floats(scale_points, 5, "--scale-points") if scale_points is not None else None
     pl = read_places(places) if places is not None else {}
     cfg = FloorPlanGraphConfig(robot_radius=robot_radius, node_radius=node_radius)
-    plan = import_floorplan(image, resolution, scale_points=sp)
+    plan = import_floorplan(image, resolution, scale_points=sp, force=force)
     t1 = time.perf_counter()
     tm = build_floorplan_topomap(plan.grid, pl, cfg)
     tm.attrs["plan"]["image"] = str(image)

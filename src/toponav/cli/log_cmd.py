@@ -19,21 +19,22 @@ import json
 import math
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 import typer
-from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from toponav.cli.consoles import make_console, progress_console
 from toponav.cli.outputs import check_output_file, check_seed
 from toponav.core.errors import ConfigError, MapFormatError
 from toponav.core.se2 import compose, inverse
 
 log_app = typer.Typer(help="Robot logs: build maps from them, localize along them.", no_args_is_help=True)
-console = Console()
+console = make_console()
+progress_out = progress_console()
 
 
 def _progress() -> Progress:
@@ -43,7 +44,7 @@ def _progress() -> Progress:
         MofNCompleteColumn(),
         TextColumn("scans"),
         TimeElapsedColumn(),
-        console=console,
+        console=progress_out,
         transient=True,
     )
 
@@ -76,9 +77,16 @@ ReferenceTopic = Annotated[
     str | None,
     typer.Option(help="Bags: a pose topic (Odometry, PoseStamped, PoseWithCovarianceStamped) to score against."),
 ]
+Poses = Literal["auto", "corrected", "raw"]
+AllowPartial = Annotated[
+    bool,
+    typer.Option(
+        "--allow-partial", help="Use a log of which most was lost (a corrupt gzip, most lines malformed) anyway."
+    ),
+]
 
 
-def _read(log_path: Path, poses: str, max_scans: int | None, **topics: str | None):
+def _read(log_path: Path, poses: str, max_scans: int | None, allow_partial: bool = False, **topics: str | None):
     from toponav.io.logs import read_log
     from toponav.io.rosbag import is_bag
 
@@ -90,7 +98,7 @@ def _read(log_path: Path, poses: str, max_scans: int | None, **topics: str | Non
     if given and not is_bag(log_path):
         option = "--" + next(iter(given)).replace("_", "-")
         raise ConfigError(f"{option}: only for ROS bags, and {log_path} is a text log")
-    log = read_log(log_path, poses=poses, max_scans=max_scans, **given)
+    log = read_log(log_path, poses=poses, max_scans=max_scans, allow_partial=allow_partial, **given)
     console.print(log.report.summary(), highlight=False)
     if log.report.format == "rosbag":  # which topics and frames were taken matters to the user
         for note in log.report.notes:
@@ -133,8 +141,8 @@ def info_cmd(
         console.print(table)
         doc["topics"] = [{"topic": t, "type": mt, "messages": n} for t, mt, n in topics]
     try:
-        log = _read(
-            log_path, "auto", None, scan_topic=scan_topic, odom_topic=odom_topic, reference_topic=reference_topic
+        log = _read(  # info reports a damaged log rather than refusing it
+            log_path, "auto", None, True, scan_topic=scan_topic, odom_topic=odom_topic, reference_topic=reference_topic
         )
     except (ConfigError, MapFormatError) as err:
         if "topics" not in doc:
@@ -178,7 +186,7 @@ def map_cmd(
     out: Annotated[Path, typer.Option("-o", "--out", help="ROS map YAML to write (the PGM goes beside it).")],
     resolution: Annotated[float, typer.Option(help="Cell size [m].")] = 0.05,
     poses: Annotated[
-        str, typer.Option(help="Reader: auto | corrected | raw (is the log's pose a corrected pose?).")
+        Poses, typer.Option(help="Reader: is the log's pose a corrected pose? (auto: it tells).")
     ] = "auto",
     max_range: Annotated[float, typer.Option(help="Returns beyond this [m] add no hit.")] = 40.0,
     free_cap: Annotated[float, typer.Option(help="No-return beams clear free space up to this [m].")] = 10.0,
@@ -199,6 +207,7 @@ def map_cmd(
     ] = None,
     seed: Annotated[int, typer.Option(help="Seeds --odom-noise.")] = 0,
     poses_out: Annotated[Path | None, typer.Option(help="With --scan-match: write the corrected poses (JSON).")] = None,
+    allow_partial: AllowPartial = False,
 ) -> None:
     """Build an occupancy grid from a log with its own poses and write it as a ROS map.
 
@@ -216,7 +225,13 @@ def map_cmd(
         raise ConfigError("--odom-noise and --poses-out: only with --scan-match")
     noise = None if odom_noise is None else _floats(odom_noise, 2, "--odom-noise")
     log = _read(
-        log_path, poses, max_scans, scan_topic=scan_topic, odom_topic=odom_topic, reference_topic=reference_topic
+        log_path,
+        poses,
+        max_scans,
+        allow_partial,
+        scan_topic=scan_topic,
+        odom_topic=odom_topic,
+        reference_topic=reference_topic,
     )
     if noise is not None and (log.reference is None or log.raw_odometry):
         raise ConfigError("--odom-noise: only for a corrected log (its odometry is made from the reference)")
@@ -354,9 +369,14 @@ def localize_cmd(
     particles: Annotated[int | None, typer.Option(help="Particles (default 2000 tracking, 20000 global).")] = None,
     plot: Annotated[Path | None, typer.Option(help="Write a PNG of the run here.")] = None,
     seed: Annotated[int, typer.Option(help="Seeds the added odometry noise and the filter.")] = 0,
-    poses: Annotated[str, typer.Option(help="Reader: auto | corrected | raw.")] = "auto",
+    poses: Annotated[Poses, typer.Option(help="Reader: is the log's pose a corrected pose?")] = "auto",
     init_pose: Annotated[str | None, typer.Option(help="X,Y,THETA start for a raw log without --global.")] = None,
-    beam_model: Annotated[str, typer.Option(help="auto (product tracking, amcl global) | product | amcl.")] = "auto",
+    beam_model: Annotated[
+        Literal["auto", "product", "amcl"],
+        typer.Option(
+            help="Beam model (auto: product when tracking, amcl when global).",
+        ),
+    ] = "auto",
     temperature: Annotated[
         float | None, typer.Option(help="Product model temperature (default 10 tracking, 30 otherwise).")
     ] = None,
@@ -383,6 +403,7 @@ def localize_cmd(
     ] = False,
     duration: Annotated[float, typer.Option(help="With --starts: log time [s] of each run.")] = 120.0,
     kidnap_after: Annotated[float, typer.Option(help="With --kidnap: when [s into the run] to kidnap.")] = 60.0,
+    allow_partial: AllowPartial = False,
 ) -> None:
     """Run MCL over a log on a map; exit 1 when the run failed (the summary's `failed`: diverged from the
     reference, or on a raw log the scans never came to fit the map).
@@ -418,6 +439,7 @@ def localize_cmd(
             kidnap,
             duration,
             kidnap_after,
+            allow_partial,
         )
         return
     noise = _floats(odom_noise, 2, "--odom-noise")
@@ -437,7 +459,13 @@ def localize_cmd(
         raise MapFormatError(f"{map_path}: no such map file")
     grid = load_map(map_path)
     log = _read(
-        log_path, poses, max_scans, scan_topic=scan_topic, odom_topic=odom_topic, reference_topic=reference_topic
+        log_path,
+        poses,
+        max_scans,
+        allow_partial,
+        scan_topic=scan_topic,
+        odom_topic=odom_topic,
+        reference_topic=reference_topic,
     )
     if reference_log is not None:
         if not reference_log.exists():
@@ -497,6 +525,7 @@ def _lost_and_found(
     kidnap: bool,
     duration: float,
     kidnap_after: float,
+    allow_partial: bool = False,
 ) -> None:
     """``log localize --global --starts K [--start-times ...] [--kidnap]``."""
     from dataclasses import replace
@@ -522,7 +551,7 @@ def _lost_and_found(
     if not map_path.exists():
         raise MapFormatError(f"{map_path}: no such map file")
     grid = load_map(map_path)
-    log = _read(log_path, poses, max_scans)
+    log = _read(log_path, poses, max_scans, allow_partial)
     if log.reference is None or log.raw_odometry or not np.all(np.isfinite(log.reference)):
         raise ConfigError("--starts: needs a corrected log (a reference pose at every scan) to score against")
     clock, clock_kind = log_clock(log, cfg.nominal_speed)

@@ -8,6 +8,7 @@ line naming the file, the field and what was expected.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -19,6 +20,7 @@ from scipy import ndimage
 
 from toponav.core.config import MAX_TRIALS
 from toponav.core.errors import ConfigError, MapFormatError, ScenarioError, ToponavError
+from toponav.core.textdoc import load_yaml
 from toponav.core.types import CameraSpec, LidarSpec, LightingSpec, RobotSpec
 from toponav.io.ros_map import load_ros_map
 from toponav.maps.grid import OccupancyGrid
@@ -276,7 +278,8 @@ class Scenario:
     method: str
     params: dict[str, Any]
     robot: RobotSpec
-    seeds: tuple[int, ...]
+    seeds: Sequence[int]
+    """The trials' seeds: the scenario's ``seeds`` list, or a lazy ``range`` (never a list of a billion)."""
     time_per_task_s: float
     success_radius: float
     dt: float
@@ -326,7 +329,7 @@ class Scenario:
                 raise ScenarioError(f"{self.path}: trials: {_too_many(n, max_trials)}")
             if first < 0:
                 raise ScenarioError(f"{self.path}: seed: expected a seed >= 0, got {first}")
-            seeds = tuple(range(first, first + n))
+            seeds = range(first, first + n)
         new_method = method or self.method
         if new_method not in NAVIGATORS:
             raise ScenarioError(f"unknown method {new_method!r}; known: {', '.join(NAVIGATORS.names())}")
@@ -420,7 +423,7 @@ def load_scenario(path: str | Path, *, check_places: bool = True, max_trials: in
     if not path.is_file():
         raise ScenarioError(f"{path}: scenario file not found")
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = load_yaml(path.read_text(), str(path), ScenarioError)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
@@ -540,7 +543,7 @@ def scenario_from_model(
         kidnap = (float(kn.at_s), to)
     if model.faults.camera_blackout is not None and model.robot.camera is None:
         raise ScenarioError(f"{path}: faults.camera_blackout: the robot has no camera (robot.camera)")
-    seeds = tuple(model.seeds) if model.seeds else tuple(range(model.trials))
+    seeds = tuple(model.seeds) if model.seeds else range(model.trials)
     same_frame = prior_path is not None and prior_path.resolve() == world_path.resolve()
     hint = StartHint(pose=start_prior if st.known else None, std=tuple(st.std), place=st.place)
     return Scenario(

@@ -41,6 +41,7 @@ import numpy as np
 
 from toponav.core.errors import ConfigError, MapFormatError
 from toponav.core.fileio import atomic_write_text
+from toponav.core.textdoc import load_json
 from toponav.topology.graph import TopoMap, polyline_length
 
 CRS = {"type": "name", "properties": {"name": "urn:ogc:def:crs:EPSG::3857"}}
@@ -125,7 +126,7 @@ def load_route_geojson(path: str | Path) -> TopoMap:
     except (OSError, UnicodeDecodeError) as err:
         raise MapFormatError(f"{p}: cannot read the route graph: {err}") from None
     try:
-        data = json.loads(text)
+        data = load_json(text, str(p), MapFormatError)
     except json.JSONDecodeError as err:
         raise MapFormatError(f"{p}: not valid JSON: {err}") from None
     return topomap_from_geojson(data, source=str(p))
@@ -246,6 +247,10 @@ def topomap_from_geojson(data: Any, source: str = "<geojson>") -> TopoMap:
 
     frames = Counter(str(n["props"].get("frame", "map")) for n in nodes.values())
     frame = str(own.get("frame", frames.most_common(1)[0][0]))
+    for n in nodes.values():
+        name = meta_of(n["props"], n["where"]).get("name")
+        if name is not None and not isinstance(name, str | int | float):
+            raise _fail(source, f"{n['where']}.properties.metadata.name", f"expected a name, got {type(name).__name__}")
     names = Counter(meta_of(n["props"], n["where"]).get("name") for n in nodes.values())
     for e in edges:
         for end in ("u", "v"):
