@@ -291,7 +291,7 @@ def record_cmd(
         )
     if not out.absolute().parent.is_dir():
         raise ToponavError(f"{out}: folder {out.absolute().parent} does not exist")
-    check_output_dir(out.absolute().parent, "OUT")
+    check_output_dir(out, "OUT")  # a new folder: its parent must take it
     with _session(ros_args):
         from toponav.ros.record import DEFAULT_TOPICS, BagRecorder, record_until
 
