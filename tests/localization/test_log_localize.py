@@ -170,9 +170,14 @@ def test_product_model_prefers_the_true_pose(corrected_log):
     assert model.endpoints(corrected_log.scans[i]).shape[0] <= 90
     with pytest.raises(ConfigError):
         ProductFieldModel(LikelihoodField(g, 1.0), ProductFieldConfig(max_dist=2.0))
-    rotated = OccupancyGrid(g.data, GridGeometry(RES, (0.0, 0.0, 0.1), g.shape))
-    with pytest.raises(ConfigError):
-        ProductFieldModel(LikelihoodField(rotated, 2.0))
+    # A map whose origin has a yaw: the same world turned, the same scores for the turned poses
+    # (up to end points that land on the other side of a cell edge in the last bit).
+    origin = np.array([0.3, -0.2, 0.1])
+    rotated = OccupancyGrid(g.data, GridGeometry(RES, tuple(origin), g.shape))
+    turned = ProductFieldModel(LikelihoodField(rotated, 2.0), ProductFieldConfig(max_beams=90))
+    ll_turned = turned.log_likelihood(compose(origin, cand), corrected_log.scans[i])
+    assert np.mean(np.abs(ll_turned - ll) < 1e-6) > 0.9
+    assert np.argmax(ll_turned) == np.argmax(ll)
 
 
 def test_running_median_and_convergence_index():

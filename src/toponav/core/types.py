@@ -262,6 +262,24 @@ class LaserScan:
         Valid range limits [m].
     T_base_laser
         ``(3,)`` pose of the laser in ``base_link``.
+
+    Notes
+    -----
+    A beam is a *return* when its range is finite and ``range_min <= r <
+    range_max`` (:meth:`valid`): ``sensor_msgs/LaserScan`` discards readings
+    below ``range_min``, and a reading of ``range_max`` or more is no return.
+    Every method turns a scan into end points through :meth:`endpoints`, so
+    they all agree on which beams count.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> scan = LaserScan(np.array([1.0, np.nan, 0.05, 4.0]), np.array([0.0, 0.5, 1.0, 1.5]), 0.05, 4.0)
+    >>> scan.valid()
+    array([ True, False,  True, False])
+    >>> scan.endpoints().round(3)
+    array([[1.   , 0.   ],
+           [0.027, 0.042]])
     """
 
     ranges: np.ndarray
@@ -271,7 +289,7 @@ class LaserScan:
     T_base_laser: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     def valid(self) -> np.ndarray:
-        """Mask ``(N,)`` of beams with a real return (finite, within limits)."""
+        """Mask ``(N,)`` of beams with a real return (finite, ``range_min <= r < range_max``)."""
         r = self.ranges
         return np.isfinite(r) & (r >= self.range_min) & (r < self.range_max)
 
@@ -288,6 +306,83 @@ class LaserScan:
         from toponav.core.se2 import transform_points
 
         return transform_points(self.T_base_laser, self.points_laser(only_valid))
+
+    def endpoints(self, max_beams: int | None = None, *, max_range: float | None = None,
+                  among: str = "beams") -> np.ndarray:  # fmt: skip
+        """End points ``(M, 2)`` [m] in ``base_link`` of up to ``max_beams`` returns.
+
+        Parameters
+        ----------
+        max_beams
+            Beams kept, evenly spaced (:func:`subsample_beams`, first and last
+            included); None keeps every one.
+        max_range
+            Returns farther than this [m] are dropped too (``r <= max_range`` kept).
+        among
+            What the subsampling spaces evenly. ``"beams"`` (Nav2 AMCL's rule,
+            the particle filters'): every ``k``-th beam of the scan, then the
+            non-returns among them are dropped, so the beam pattern is fixed
+            and a no-return leaves its slot empty. ``"returns"`` (the scan
+            matchers'): evenly among the returns, so a scan that has
+            ``max_beams`` returns always gives that many points (a matched
+            cloud keeps its density in open space).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(M, 2)`` float64, ``M <= max_beams``, in beam order.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> scan = LaserScan(np.array([1.0, 9.0, 2.0, 3.0, 9.0]), np.linspace(0, np.pi / 2, 5), 0.1, 9.0)
+        >>> scan.endpoints(3)[:, 0].round(3)  # beams 0, 2, 4: beam 4 is no return
+        array([1.   , 1.414])
+        >>> scan.endpoints(3, among="returns")[:, 0].round(3)  # returns 0, 2, 3
+        array([1.   , 1.414, 1.148])
+        >>> len(scan.endpoints(max_range=2.5))
+        2
+        """
+        from toponav.core.se2 import transform_points
+
+        r = np.asarray(self.ranges, dtype=np.float64)
+        a = np.asarray(self.angles, dtype=np.float64)
+        if r.shape != a.shape or r.ndim != 1:
+            raise ValueError(f"scan ranges {r.shape} and angles {a.shape} must be equal (N,) arrays")
+        if among not in ("beams", "returns"):
+            raise ConfigError(f"among must be 'beams' or 'returns', got {among!r}")
+        ok = np.isfinite(r) & (r >= self.range_min) & (r < self.range_max)
+        if max_range is not None:
+            ok &= r <= max_range
+        if among == "beams":
+            idx = np.arange(r.size) if max_beams is None else subsample_beams(r.size, int(max_beams))
+            idx = idx[ok[idx]]
+        else:
+            idx = np.flatnonzero(ok)
+            if max_beams is not None:
+                idx = idx[subsample_beams(idx.size, int(max_beams))]
+        r, a = r[idx], a[idx]
+        p_laser = np.stack([r * np.cos(a), r * np.sin(a)], axis=-1)
+        return transform_points(np.asarray(self.T_base_laser, dtype=np.float64), p_laser).reshape(-1, 2)
+
+
+def subsample_beams(n_beams: int, max_beams: int) -> np.ndarray:
+    """Indices ``(min(n_beams, max_beams),)`` of evenly spaced beams, first and last included.
+
+    Examples
+    --------
+    >>> subsample_beams(10, 4)
+    array([0, 3, 6, 9])
+    >>> subsample_beams(3, 5)
+    array([0, 1, 2])
+    """
+    if max_beams < 1:
+        raise ConfigError(f"max_beams must be >= 1, got {max_beams!r}")
+    if n_beams <= max_beams:
+        return np.arange(n_beams)
+    if max_beams == 1:
+        return np.array([n_beams // 2])
+    return np.unique(np.round(np.linspace(0.0, n_beams - 1, max_beams)).astype(np.int64))
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,6 @@ from toponav.localization.sensor_models import (
     LikelihoodFieldModel,
     ProductFieldConfig,
     ProductFieldModel,
-    beam_table,
     scan_endpoints_base,
     subsample_beams,
 )
@@ -35,7 +34,6 @@ __all__ = [
     "MonteCarloLocalizer",
     "ScaleMCL",
     "ScaleMCLConfig",
-    "beam_table",
     "effective_sample_size",
     "motion_noise_std",
     "odometry_delta",

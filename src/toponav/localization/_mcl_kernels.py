@@ -1,95 +1,13 @@
-"""Numba kernels of the Monte Carlo localizer (pure functions on arrays).
-
-The beam-weighting kernels read a per-cell table of ``pz**3`` (see
-:mod:`toponav.localization.sensor_models`), so one beam costs two rotations,
-two bounds tests and one table load. Coordinates are pre-scaled to cells so
-no division happens in the inner loop, and the loop that computes the
-beams' cells has no branch (an endpoint off the grid reads a sentinel
-entry), so it vectorises, with the same arithmetic as scalar code: the
-serial and the threaded kernel agree bit for bit.
-"""
+"""Numba kernels of the Monte Carlo localizer (pure functions on arrays): the odometry
+motion model, the dominant cluster's mean shift and the in-obstacle test. The beam
+weighting is the one scoring kernel of :mod:`toponav.localization._field_kernels`."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from numba import njit, prange
-
-
-@njit(cache=True, inline="always")
-def _particle_score(x, y, th, ex, ey, flat, rows, cols, ox, oy, oyaw, inv_res, idx):
-    co = math.cos(oyaw)
-    so = math.sin(oyaw)
-    dx = x - ox
-    dy = y - oy
-    gx = (co * dx + so * dy) * inv_res
-    gy = (-so * dx + co * dy) * inv_res
-    c = math.cos(th - oyaw) * inv_res
-    s = math.sin(th - oyaw) * inv_res
-    fr = float(rows)
-    fc = float(cols)
-    m = ex.shape[0]
-    # Cell indices first, in a loop without a branch or a reduction, so it
-    # vectorises with the same arithmetic as scalar code (no FMA contraction,
-    # no reassociation): an endpoint off the grid reads the sentinel entry.
-    for j in range(m):
-        u = gx + c * ex[j] - s * ey[j]
-        v = gy + s * ex[j] + c * ey[j]
-        ok = (u >= 0.0) & (u < fc) & (v >= 0.0) & (v < fr)
-        iu = int(u) if ok else 0
-        iv = int(v) if ok else rows
-        idx[j] = iv * cols + iu
-    # Then the sum, in beam order.
-    acc = 0.0
-    for j in range(m):
-        acc += flat[idx[j]]
-    return 1.0 + acc
-
-
-@njit(cache=True)
-def likelihood_field_serial(particles, ex, ey, flat, rows, cols, ox, oy, oyaw, inv_res, out):
-    """AMCL likelihood-field score ``1 + sum_j pz_j**3`` of every particle, one thread.
-
-    Parameters
-    ----------
-    particles
-        ``(N, 3)`` float64 poses ``T_map_base``.
-    ex, ey
-        ``(M,)`` float64 beam endpoints in ``base_link`` [m].
-    flat
-        ``(rows * cols + 1,)`` float32: the ``pz**3`` table in C order, then
-        the ``pz**3`` of an endpoint off the grid.
-    rows, cols
-        Table shape.
-    ox, oy, oyaw
-        Grid origin in the map frame [m, m, rad].
-    inv_res
-        ``1 / resolution`` [1/m].
-    out
-        ``(N,)`` float64 result.
-    """
-    idx = np.empty(ex.shape[0], dtype=np.int64)
-    for i in range(particles.shape[0]):
-        out[i] = _particle_score(
-            particles[i, 0], particles[i, 1], particles[i, 2], ex, ey, flat, rows, cols, ox, oy, oyaw, inv_res, idx
-        )
-    return out
-
-
-@njit(cache=True, parallel=True)
-def likelihood_field_parallel(particles, ex, ey, flat, rows, cols, ox, oy, oyaw, inv_res, out):
-    """Same as :func:`likelihood_field_serial` (bit for bit), threads over chunks of particles."""
-    n = particles.shape[0]
-    m = ex.shape[0]
-    chunk = 256
-    for b in prange((n + chunk - 1) // chunk):
-        idx = np.empty(m, dtype=np.int64)
-        for i in range(b * chunk, min(n, (b + 1) * chunk)):
-            out[i] = _particle_score(
-                particles[i, 0], particles[i, 1], particles[i, 2], ex, ey, flat, rows, cols, ox, oy, oyaw, inv_res, idx
-            )
-    return out
+from numba import njit
 
 
 @njit(cache=True)

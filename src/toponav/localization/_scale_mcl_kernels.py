@@ -7,11 +7,8 @@ and the local scales along the sketch axes ``e_a = (cos phi, sin phi)``,
 
     M = [[a c^2 + b s^2, (a - b) c s], [(a - b) c s, a s^2 + b c^2]],  c, s = cos phi, sin phi.
 
-The weighting kernel reads a per-cell table of ``log pz`` (see
-:mod:`toponav.localization.scale_mcl`) with the same cell convention as
-:mod:`toponav.localization._mcl_kernels`: nearest cell (``floor`` of the
-grid-frame coordinate in cells), an endpoint off the grid reads the sentinel
-entry at the end of the table.
+The field term is the one scoring kernel (:mod:`toponav.localization._field_kernels`)
+with each particle's ``M`` as its matrix.
 """
 
 from __future__ import annotations
@@ -72,74 +69,4 @@ def scale_motion(particles, dx, dy, dth, sd_trans, sd_rot, noise, gamma, ca, sa,
         out[i, 2] = _wrap(th + ut)
         out[i, 3] = min(max(a * gamma[i, 0], min_scale), max_scale)
         out[i, 4] = min(max(b * gamma[i, 1], min_scale), max_scale)
-    return out
-
-
-@njit(cache=True)
-def scaled_field_loglik(particles, ex, ey, table, rows, cols, ox, oy, oyaw, inv_res, ca, sa, idx, out):
-    """Sum over beams of ``log pz`` of the scaled scan of every particle (eq. 7, field term).
-
-    The endpoint of beam ``j`` for particle ``(x, y, theta, a, b)`` is
-    ``z'_j = (x, y) + M rot(theta) z_j``.
-
-    Parameters
-    ----------
-    particles
-        ``(N, 5)`` float64 ``(x, y, theta, a, b)``.
-    ex, ey
-        ``(B,)`` float64 beam endpoints in ``base_link`` [true m].
-    table
-        ``(rows * cols + 1,)`` float64: ``log pz`` per cell in C order, then the
-        value of an endpoint off the grid.
-    rows, cols
-        Grid shape.
-    ox, oy, oyaw
-        Grid origin in the map frame [m, m, rad].
-    inv_res
-        ``1 / resolution`` [1/m].
-    ca, sa
-        ``cos phi``, ``sin phi`` of the sketch axes.
-    idx
-        ``(B,)`` int64 scratch.
-    out
-        ``(N,)`` float64 result (not tempered).
-    """
-    co = math.cos(oyaw)
-    so = math.sin(oyaw)
-    fr = float(rows)
-    fc = float(cols)
-    m = ex.shape[0]
-    for i in range(particles.shape[0]):
-        x = particles[i, 0]
-        y = particles[i, 1]
-        th = particles[i, 2]
-        a = particles[i, 3]
-        b = particles[i, 4]
-        m00 = a * ca * ca + b * sa * sa
-        m01 = (a - b) * ca * sa
-        m11 = a * sa * sa + b * ca * ca
-        c = math.cos(th)
-        s = math.sin(th)
-        # K = M rot(theta), then into the grid frame in cells.
-        k00 = m00 * c + m01 * s
-        k01 = -m00 * s + m01 * c
-        k10 = m01 * c + m11 * s
-        k11 = -m01 * s + m11 * c
-        g00 = (co * k00 + so * k10) * inv_res
-        g01 = (co * k01 + so * k11) * inv_res
-        g10 = (-so * k00 + co * k10) * inv_res
-        g11 = (-so * k01 + co * k11) * inv_res
-        gx = (co * (x - ox) + so * (y - oy)) * inv_res
-        gy = (-so * (x - ox) + co * (y - oy)) * inv_res
-        for j in range(m):
-            u = gx + g00 * ex[j] + g01 * ey[j]
-            v = gy + g10 * ex[j] + g11 * ey[j]
-            ok = (u >= 0.0) & (u < fc) & (v >= 0.0) & (v < fr)
-            iu = int(u) if ok else 0
-            iv = int(v) if ok else rows
-            idx[j] = iv * cols + iu
-        acc = 0.0
-        for j in range(m):
-            acc += table[idx[j]]
-        out[i] = acc
     return out

@@ -31,7 +31,7 @@ from toponav.core.errors import ConfigError
 from toponav.core.se2 import compose, inverse, transform_points, wrap_angle
 from toponav.core.types import LaserScan
 from toponav.localization import _global_match_kernels as K
-from toponav.localization._scan_match_kernels import score_poses
+from toponav.localization.field_scoring import likelihood_table, score_field
 from toponav.localization.scan_match import ScanMatcher, scan_points_base
 from toponav.localization.scan_match_mapping import MAPPING_MATCHER
 from toponav.maps.distance import LikelihoodField
@@ -164,8 +164,10 @@ class GlobalMatcher:
         f = max(1, int(round(cfg.resolution / g.resolution)))
         self.factor = f
         self.resolution = f * g.resolution
-        d = self._fine.dist.astype(np.float64)
-        table = np.log(cfg.z_hit * np.exp(-0.5 * (d / cfg.sigma) ** 2) + cfg.z_rand) - math.log(cfg.z_rand)
+        self._fine_table = likelihood_table(
+            self._fine, z_hit=cfg.z_hit, z_rand=cfg.z_rand, sigma_hit=cfg.sigma, form="gain"
+        )
+        table = self._fine_table.cells()
         rows, cols = -(-g.rows // f), -(-g.cols // f)
         self.shape = (rows, cols)
         self._table = _block_max(table, f, rows, cols, 0.0).astype(np.float32)
@@ -174,8 +176,6 @@ class GlobalMatcher:
         n = max(1, int(round(2.0 * math.pi / cfg.angle_step)))
         self.angles = np.arange(n) * (2.0 * math.pi / n)
         self._max_gain = math.log((cfg.z_hit + cfg.z_rand) / cfg.z_rand)
-        self._fine_flat = np.ascontiguousarray(np.append(table.ravel(), 0.0))
-        self._fine_geo = (g.rows, g.cols, float(g.origin[0]), float(g.origin[1]), float(g.origin[2]))
 
     # -- conversions --------------------------------------------------------------------
     def _to_grid(self, pose_map: np.ndarray) -> tuple[int, int, int]:
@@ -261,10 +261,7 @@ class GlobalMatcher:
         gx, gy, gt = np.meshgrid(ox, ox, ot, indexing="ij")
         p = np.asarray(pose_map, dtype=np.float64)
         poses = np.ascontiguousarray(np.stack([p[0] + gx.ravel(), p[1] + gy.ravel(), p[2] + gt.ravel()], axis=1))
-        rows, cols, x0, y0, yaw0 = self._fine_geo
-        out = np.empty(len(poses))
-        score_poses(poses, np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1]), self._fine_flat,
-                    rows, cols, x0, y0, yaw0, 1.0 / self.grid.resolution, out)  # fmt: skip
+        out = score_field(poses, pts, self._fine_table, parallel=False)
         k = int(np.argmax(out))
         best = poses[k].copy()
         best[2] = float(wrap_angle(best[2]))

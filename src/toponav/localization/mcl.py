@@ -45,15 +45,15 @@ from scipy import ndimage
 
 from toponav.core.config import nested_config
 from toponav.core.errors import ConfigError, UnknownName
-from toponav.core.se2 import compose, relative, wrap_angle
+from toponav.core.se2 import compose, wrap_angle
 from toponav.core.types import LaserScan
 from toponav.localization._mcl_kernels import cluster_stats, on_cells
-from toponav.localization.confidence import ConfidenceConfig, ConfidenceMonitor, LocalizerState, scan_fit
+from toponav.localization.confidence import ConfidenceConfig, scan_fit
 from toponav.localization.motion import gaussian_poses, sample_motion_model_odometry
-from toponav.localization.resampling import systematic_resample
-from toponav.localization.sensor_models import SENSOR_MODELS, LikelihoodFieldConfig
+from toponav.localization.particle_filter import ParticleFilter
+from toponav.localization.sensor_models import SENSOR_MODELS, LikelihoodFieldConfig, ScanModel
 from toponav.maps.distance import LikelihoodField
-from toponav.maps.grid import OccupancyGrid
+from toponav.maps.grid import GridGeometry, OccupancyGrid
 
 # Upper bound on the number of cells of the clustering histogram.
 _MAX_HIST_CELLS = 2_000_000
@@ -192,14 +192,71 @@ class _Cluster:
 _IN_OBSTACLE_WEIGHT = 1e-3
 
 
-def _readonly(a: np.ndarray) -> np.ndarray:
-    v = a.view()
-    v.setflags(write=False)
-    return v
+class OdometryMotion:
+    """The odometry motion model of :mod:`~toponav.localization.motion` (AMCL's ``diff`` model),
+    as a :class:`~toponav.localization.particle_filter.MotionModel` over ``(N, 3)`` poses."""
+
+    def __init__(self, alphas: tuple[float, float, float, float]) -> None:
+        self.alphas = tuple(float(a) for a in alphas)
+
+    def move(self, particles: np.ndarray, odom_from: np.ndarray, odom_to: np.ndarray,
+             rng: np.random.Generator) -> np.ndarray:  # fmt: skip
+        """The poses after the odometry moved from ``odom_from`` to ``odom_to`` (``T_odom_base`` each)."""
+        return sample_motion_model_odometry(particles, odom_from, odom_to, self.alphas, rng)
 
 
-class MonteCarloLocalizer:
+class ScanMeasurement:
+    """A laser model from :data:`~toponav.localization.sensor_models.SENSOR_MODELS` as the
+    :class:`~toponav.localization.particle_filter.SensorModel` of a pose filter.
+
+    ``observe(scan)`` is the model's end points (None when it has none);
+    ``weigh`` multiplies the weights by the model's scores. With
+    ``occupied`` (a ``(rows, cols)`` mask on ``geometry``) a particle standing
+    on an occupied cell keeps only :data:`_IN_OBSTACLE_WEIGHT` of its score: a
+    robot cannot stand inside a wall, and from there every end point lands on
+    occupied cells, so such a pose may outscore the robot's own.
+    """
+
+    def __init__(self, model: ScanModel, occupied: np.ndarray | None = None, geometry: GridGeometry | None = None):
+        self.model = model
+        self._occupied = None if occupied is None else np.ascontiguousarray(occupied, dtype=bool)
+        self._geometry = geometry
+        self.scan: LaserScan | None = None  # the scan of the last observation
+
+    def observe(self, scan: LaserScan) -> np.ndarray | None:
+        """``(M, 2)`` end points [m] in ``base_link`` the model weighs, or None when there are none."""
+        ends = self.model.endpoints(scan)
+        if ends.shape[0] == 0:
+            return None
+        self.scan = scan
+        return ends
+
+    def in_obstacle(self, particles: np.ndarray) -> np.ndarray:
+        """``(N,)`` whether each pose stands on an occupied cell (False without a mask)."""
+        if self._occupied is None:
+            return np.zeros(particles.shape[0], dtype=bool)
+        geo = self._geometry
+        ox, oy, oyaw = geo.origin
+        return on_cells(np.ascontiguousarray(particles, dtype=np.float64), self._occupied, ox, oy, oyaw,
+                        1.0 / geo.resolution)  # fmt: skip
+
+    def weigh(self, particles: np.ndarray, weights: np.ndarray, endpoints_base: np.ndarray) -> np.ndarray:
+        """``weights * score`` ``(N,)``, the in-obstacle factor applied to the score."""
+        p = self.model.score(particles, self.scan, endpoints_base)
+        if self._occupied is not None:
+            inside = self.in_obstacle(particles)
+            if inside.any():
+                p = np.where(inside, p * _IN_OBSTACLE_WEIGHT, p)
+        return weights * p
+
+
+class MonteCarloLocalizer(ParticleFilter):
     """Particle filter over ``(x, y, theta)`` in the frame of a fixed occupancy grid.
+
+    The :class:`~toponav.localization.particle_filter.ParticleFilter` core
+    with :class:`OdometryMotion`, a :class:`ScanMeasurement` of the laser model
+    the configuration names, augmented-MCL recovery (:meth:`_inject`) and the
+    dominant-cluster estimate.
 
     Parameters
     ----------
@@ -211,11 +268,33 @@ class MonteCarloLocalizer:
     rng
         The filter's only source of randomness: the same generator state and
         inputs give bit-identical particles.
+    sensor_model
+        Builds the laser model on the map's likelihood field instead of the
+        one ``config.sensor_model`` names.
 
     Notes
     -----
     The filter starts uninitialised; :meth:`update` before :meth:`init_pose`
     or :meth:`init_global` initialises globally.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from toponav.core.types import LaserScan
+    >>> from toponav.maps.raycast import Raycaster
+    >>> occ = np.zeros((60, 80), dtype=bool)
+    >>> occ[[0, -1], :] = True; occ[:, [0, -1]] = True; occ[10:25, 50:58] = True  # a 4 x 3 m room, a box
+    >>> grid = OccupancyGrid.from_masks(occ, 0.05)
+    >>> beams = np.linspace(-np.pi, np.pi, 90, endpoint=False)
+    >>> truth = np.array([1.5, 1.5, 0.2])
+    >>> scan = LaserScan(Raycaster(grid).cast_poses(truth, beams, 8.0), beams, 0.05, 8.0)
+    >>> mcl = MonteCarloLocalizer(grid, MCLConfig(particles=500), np.random.default_rng(0))
+    >>> mcl.init_pose([1.7, 1.4, 0.1], [0.2, 0.2, 0.1])
+    >>> for _ in range(5):
+    ...     _ = mcl.update([0.0, 0.0, 0.0], scan)  # the first scan after a start is weighed
+    ...     mcl._force_update = True  # (weigh the same scan again, for the example)
+    >>> bool(np.hypot(*(mcl.estimate()[:2] - truth[:2])) < 0.1)
+    True
     """
 
     def __init__(
@@ -229,37 +308,31 @@ class MonteCarloLocalizer:
             raise ConfigError(f"config must be an MCLConfig, got {type(config).__name__}")
         self.grid = grid
         self.config = config
-        self.rng = rng
         self.field = LikelihoodField(grid, config.max_dist)
-        # A sensor model offers endpoints(scan) and score(particles, scan, endpoints); the one the
-        # configuration names unless ``sensor_model`` builds another one on this map's field.
-        self.sensor_model = (
-            SENSOR_MODELS.get(config.sensor_model).from_mcl(self.field, config)
-            if sensor_model is None
-            else sensor_model(self.field)
+        # A laser model offers endpoints(scan) and score(particles, scan, endpoints) (ScanModel); the one
+        # the configuration names unless ``sensor_model`` builds another one on this map's field.
+        if sensor_model is not None:
+            self.sensor_model = sensor_model(self.field)
+        else:
+            model = SENSOR_MODELS.get(config.sensor_model)
+            extra = {"grid": grid} if getattr(model, "needs_grid", False) else {}
+            self.sensor_model = model.from_mcl(self.field, config, **extra)
+        measurement = ScanMeasurement(
+            self.sensor_model, grid.occupied if config.self_check else None, grid.geometry
         )
+        super().__init__(
+            OdometryMotion(config.alphas), measurement, rng, dim=3, particles=config.particles,
+            update_min_d=config.update_min_d, update_min_a=config.update_min_a,
+            resample_ess_ratio=config.resample_ess_ratio, confidence=config.confidence,
+        )  # fmt: skip
         self._free_idx = np.flatnonzero(grid.free.ravel())
-        n = config.particles
-        self._particles = np.zeros((n, 3), dtype=np.float64)
-        self._weights = np.full(n, 1.0 / n)
-        self._initialized = False
-        self._odom_ref: np.ndarray | None = None  # odometry at the last filter update
-        self._odom_last: np.ndarray | None = None  # latest odometry
-        self._force_update = True
         self._w_slow = 0.0
         self._w_fast = 0.0
         self._ema_slow = 0.0
         self._ema_fast = 0.0
         self._fit_updates = 0
         self._cluster: _Cluster | None = None
-        # The weighted posterior of the last update, before resampling.
-        self._post_particles = self._particles
-        self._post_weights = self._weights
-        self.n_updates = 0
-        self.n_resamples = 0
         self.n_injected = 0
-        self.monitor = ConfidenceMonitor(config.confidence)
-        self._occupied = np.ascontiguousarray(grid.occupied)
         # The fit counts a beam that ends at unknown space as explained: the map cannot say it is
         # wrong (a SLAM map's unobserved space beyond a window, a doorway, the map's edge).
         if grid.unknown.any():
@@ -310,6 +383,9 @@ class MonteCarloLocalizer:
             raise ConfigError(f"particles must be >= 1, got {particles!r}")
         self._reset(self._random_poses(n))
 
+    def _start(self) -> None:
+        self.init_global()
+
     def transform_belief(self, T_new_old) -> None:
         """Move every particle by the rigid transform ``T_new_old`` ``(3,)`` (map frame), keeping
         the weights, the confidence memory and the recovery averages: the belief is carried away
@@ -322,38 +398,13 @@ class MonteCarloLocalizer:
         self._particles = p
         self._set_posterior()
 
-    @property
-    def n_particles(self) -> int:
-        """The current number of particles."""
-        return int(self._particles.shape[0])
-
-    def resize(self, particles: int) -> None:
-        """Resample the current posterior to ``particles`` equally weighted particles."""
-        n = int(particles)
-        if n < 1:
-            raise ConfigError(f"particles must be >= 1, got {particles!r}")
-        if n == self.n_particles:
-            return
-        idx = systematic_resample(self._weights, self.rng, n)
-        self._particles = self._particles[idx]
-        self._weights = np.full(n, 1.0 / n)
-        self._set_posterior()
-
     def _reset(self, particles: np.ndarray) -> None:
-        n = particles.shape[0]
-        self._particles = particles
-        self._weights = np.full(n, 1.0 / n)
-        self._initialized = True
-        self._force_update = True
         self._w_slow = 0.0
         self._w_fast = 0.0
         self._ema_slow = 0.0
         self._ema_fast = 0.0
         self._fit_updates = 0
-        self._set_posterior()
-        self.monitor.reset()
-        # The initial pose describes the robot now: motion counts from here.
-        self._odom_ref = None if self._odom_last is None else self._odom_last.copy()
+        super()._reset(particles)
 
     def _random_poses(self, k: int) -> np.ndarray:
         if self._free_idx.size == 0:
@@ -388,50 +439,11 @@ class MonteCarloLocalizer:
         bool
             True when the filter ran a measurement update.
         """
-        odom = np.asarray(odom, dtype=np.float64).reshape(-1)
-        if odom.shape != (3,) or not np.all(np.isfinite(odom)):
-            raise ValueError(f"odom must be a finite (3,) pose, got {odom!r}")
-        if not self._initialized:
-            self.init_global()
-        self._odom_last = odom.copy()
-        if self._odom_ref is None:
-            self._odom_ref = odom.copy()
-        d = relative(self._odom_ref, odom)
-        moved = math.hypot(d[0], d[1]) >= self.config.update_min_d or abs(d[2]) >= self.config.update_min_a
-        if not moved and not (scan is not None and self._force_update):
-            return False
-        if np.any(d != 0.0):
-            self._particles = sample_motion_model_odometry(
-                self._particles, self._odom_ref, odom, self.config.alphas, self.rng
-            )
-            self._set_posterior()
-        self._odom_ref = odom.copy()
-        if scan is None:
-            self._force_update = True
-            return False
-        return self._measure(scan)
+        return super().update(odom, scan)
 
-    def _measure(self, scan: LaserScan) -> bool:
-        model = self.sensor_model
-        ends = model.endpoints(scan)
-        m = ends.shape[0]
-        if m == 0:
-            self._force_update = True
-            return False
-        self._force_update = False
-        p = model.score(self._particles, scan, ends)
-        # A robot cannot stand inside a wall: from there every end point lands on occupied cells,
-        # and such a pose may outscore the robot's own. Those particles keep a trace of weight only.
-        if self.config.self_check:
-            inside = self._in_obstacle(self._particles)
-            if inside.any():
-                p = np.where(inside, p * _IN_OBSTACLE_WEIGHT, p)
-        w = self._weights * p
-        total = float(w.sum())
-        self._weights = w / total
-        self._set_posterior()
-        self.n_updates += 1
+    def _after_weighing(self, endpoints_base: np.ndarray, total: float) -> None:
         if self.config.recovery:
+            m = endpoints_base.shape[0]
             fit = (total - 1.0) / m  # weights summed to 1 before: weighted mean of (p - 1) / m
             self._fit_updates += 1
             k = self._fit_updates
@@ -442,16 +454,10 @@ class MonteCarloLocalizer:
             self._w_slow = self._ema_slow / (1.0 - (1.0 - a_s) ** k) if a_s > 0.0 else fit
             self._w_fast = self._ema_fast / (1.0 - (1.0 - a_f) ** k)
         if self.config.self_check:
-            self._judge(ends)
-        if self.n_eff < self.config.resample_ess_ratio * self.n_particles:
-            self._resample()
-        return True
+            self._judge(endpoints_base)
 
     def _in_obstacle(self, particles: np.ndarray) -> np.ndarray:
-        geo = self.grid.geometry
-        ox, oy, oyaw = geo.origin
-        return on_cells(np.ascontiguousarray(particles, dtype=np.float64), self._occupied, ox, oy, oyaw,
-                        1.0 / geo.resolution)  # fmt: skip
+        return self.sensor.in_obstacle(particles)
 
     def _judge(self, endpoints_base: np.ndarray) -> None:
         # The posterior's dominant cluster (cached for estimate() until the next update).
@@ -463,64 +469,27 @@ class MonteCarloLocalizer:
         self.monitor.update(fit, math.sqrt(max(major, 0.0)), c.weight, ratio)
 
     @property
-    def state(self) -> LocalizerState:
-        """``tracking``, ``uncertain`` or ``lost``: the filter's verdict on its estimate at the last
-        measurement update (see :mod:`toponav.localization.confidence`); ``uncertain`` until one."""
-        return self.monitor.state
-
-    @property
     def injection_probability(self) -> float:
         """``max(0, 1 - w_fast / w_slow)``: share of random particles at the next resampling."""
         if not self.config.recovery or self._w_slow <= 0.0:
             return 0.0
         return max(0.0, 1.0 - self._w_fast / self._w_slow)
 
-    def _resample(self) -> None:
-        n = self.n_particles
-        idx = systematic_resample(self._weights, self.rng)
-        new = self._particles[idx]
+    def _inject(self, new: np.ndarray) -> np.ndarray:
+        # Augmented MCL: each resampled particle is replaced by a random one with probability p_rand.
         p_rand = self.injection_probability
         if p_rand > 0.0 and self._free_idx.size > 0:
-            mask = self.rng.random(n) < p_rand
+            mask = self.rng.random(new.shape[0]) < p_rand
             k = int(mask.sum())
             if k:
                 new[mask] = self._random_poses(k)
                 self.n_injected += k
-        self._particles = new
-        self._weights = np.full(n, 1.0 / n)
-        self.n_resamples += 1
+        return new
 
-    def _set_posterior(self) -> None:
-        # Arrays are replaced, never written in place, so these stay valid.
-        self._post_particles = self._particles
-        self._post_weights = self._weights
+    def _posterior_changed(self) -> None:
         self._cluster = None
 
     # -- read-out ------------------------------------------------------------------
-    @property
-    def particles(self) -> np.ndarray:
-        """``(N, 3)`` read-only particle poses ``T_map_base`` at the last filter update.
-
-        This is the current set, after any resampling; the next update
-        replaces the array rather than writing into it.
-        """
-        return _readonly(self._particles)
-
-    @property
-    def weights(self) -> np.ndarray:
-        """``(N,)`` read-only normalized weights of :attr:`particles`."""
-        return _readonly(self._weights)
-
-    @property
-    def n_eff(self) -> float:
-        """Effective sample size ``1 / sum(w**2)``."""
-        return float(1.0 / np.dot(self._weights, self._weights))
-
-    def _odom_since_update(self) -> np.ndarray:
-        if self._odom_ref is None or self._odom_last is None:
-            return np.zeros(3)
-        return relative(self._odom_ref, self._odom_last)
-
     def estimate(self) -> np.ndarray:
         """``(3,)`` pose ``T_map_base`` now: the dominant cluster's mean moved by odometry since."""
         c = self._get_cluster()

@@ -73,19 +73,19 @@ the filter runs only after ``update_min_d`` / ``update_min_a`` of motion
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from toponav.core.config import nested_config
 from toponav.core.errors import ConfigError
 from toponav.core.se2 import relative, transform_points, wrap_angle
-from toponav.core.types import LaserScan
-from toponav.localization._scale_mcl_kernels import scale_motion, scaled_field_loglik
-from toponav.localization.confidence import ConfidenceConfig, ConfidenceMonitor, LocalizerState
+from toponav.core.types import LaserScan, subsample_beams
+from toponav.localization._scale_mcl_kernels import scale_motion
+from toponav.localization.confidence import ConfidenceConfig
+from toponav.localization.field_scoring import FieldTable, likelihood_table, score_field
 from toponav.localization.motion import gaussian_poses
-from toponav.localization.resampling import systematic_resample
-from toponav.localization.sensor_models import scan_endpoints_base, subsample_beams
+from toponav.localization.particle_filter import ParticleFilter
 from toponav.maps.distance import LikelihoodField
 from toponav.maps.grid import OccupancyGrid
 from toponav.maps.raycast import Raycaster
@@ -460,14 +460,208 @@ def virtual_scales(
     return out[0], out[1]
 
 
-def _readonly(a: np.ndarray) -> np.ndarray:
-    v = a.view()
-    v.setflags(write=False)
-    return v
+def _gamma(rng: np.random.Generator, sigma, n: int) -> np.ndarray:
+    """``(n, 2)`` Gamma draws with mean 1 and standard deviation ``sigma`` (one, or one per axis)."""
+    sig = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (2,))
+    out = np.ones((n, 2))
+    for k in range(2):
+        if sig[k] > 0.0:
+            v = sig[k] * sig[k]
+            out[:, k] = rng.gamma(1.0 / v, v, size=n)
+    return out
 
 
-class ScaleMCL:
+@dataclass
+class ScaleMemory:
+    """What the sketch filter's models share between updates.
+
+    Attributes
+    ----------
+    virtual
+        The last virtual scale measurement ``(a', b')`` (None on an axis without one).
+    log_scale_sum, scale_count
+        ``(2,)`` sum of the log of the initial scales and of every virtual
+        measurement since, and their number: the sketch's overall scale per
+        axis that ``scale_reversion`` pulls towards.
+    """
+
+    virtual: tuple[float | None, float | None] = (None, None)
+    log_scale_sum: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    scale_count: np.ndarray = field(default_factory=lambda: np.ones(2))
+
+
+class ScaleMotion:
+    """Eq. 6 as a :class:`~toponav.localization.particle_filter.MotionModel` over ``(N, 5)`` particles.
+
+    The odometry increment moves each particle through its own metric, with
+    Gaussian noise per component; the scales take a Gamma step (smaller on an
+    axis the last virtual measurement did not see), jump at
+    ``scale_jump_rate`` per metre along their axis and are pulled towards the
+    sketch's overall scale at ``scale_reversion`` (module docstring).
+    """
+
+    def __init__(self, config: ScaleMCLConfig, direction: float, memory: ScaleMemory) -> None:
+        self.config = config
+        self.direction = float(direction)
+        self.memory = memory
+        self._ca, self._sa = math.cos(self.direction), math.sin(self.direction)
+
+    def move(self, particles: np.ndarray, odom_from: np.ndarray, odom_to: np.ndarray,
+             rng: np.random.Generator) -> np.ndarray:  # fmt: skip
+        """The particles after the odometry moved from ``odom_from`` to ``odom_to`` [true m, rad]."""
+        d = relative(odom_from, odom_to)
+        cfg = self.config
+        a1, a2, a3, a4 = cfg.alphas
+        trans = math.hypot(d[0], d[1])
+        rot = abs(float(d[2]))
+        sd_t = a3 * trans + a4 * rot
+        sd_r = a1 * rot + a2 * trans
+        n = particles.shape[0]
+        noise = rng.standard_normal((n, 3)) if (sd_t > 0.0 or sd_r > 0.0) else np.zeros((n, 3))
+        travel = min(trans / cfg.update_min_d, 4.0) if cfg.update_min_d > 0.0 else 1.0
+        sig = np.full(2, cfg.scale_sigma * math.sqrt(travel))
+        for k in range(2):
+            if self.memory.virtual[k] is None:
+                sig[k] *= cfg.unobserved_scale_noise
+        gam = _gamma(rng, sig, n)
+        if trans > 0.0 and (cfg.scale_jump_rate > 0.0 or cfg.scale_reversion > 0.0):
+            along = self.axis_travel(particles, d)
+            if cfg.scale_jump_rate > 0.0:
+                gam *= self.jumps(along, rng)
+            if cfg.scale_reversion > 0.0:
+                log_ref = self.memory.log_scale_sum / self.memory.scale_count
+                gam *= np.exp(cfg.scale_reversion * along * (log_ref - np.log(particles[:, 3:5])))
+        out = np.empty_like(particles)
+        scale_motion(
+            particles, float(d[0]), float(d[1]), float(d[2]), sd_t, sd_r, noise, gam,
+            self._ca, self._sa, cfg.min_scale, cfg.max_scale, out,
+        )  # fmt: skip
+        return out
+
+    def axis_travel(self, particles: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """``(N, 2)`` length [m] of the motion ``d`` along each particle's two sketch axes."""
+        rel = particles[:, 2] - self.direction
+        c, s = np.cos(rel), np.sin(rel)
+        return np.abs(np.stack([c * d[0] - s * d[1], s * d[0] + c * d[1]], axis=-1))
+
+    def jumps(self, along: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """``(N, 2)`` scale-jump factors for the axis travel ``along`` (1 where a scale does not jump)."""
+        cfg = self.config
+        n = along.shape[0]
+        jump = rng.random((n, 2)) < -np.expm1(-cfg.scale_jump_rate * along)
+        out = np.ones((n, 2))
+        k = int(np.count_nonzero(jump))
+        if k:
+            out[jump] = np.exp(cfg.scale_jump_sigma * rng.standard_normal(k))
+        return out
+
+
+class ScaleMeasurement:
+    """Eq. 7 as a :class:`~toponav.localization.particle_filter.SensorModel` over ``(N, 5)`` particles.
+
+    ``observe(scan)`` keeps the scan's end points (``max_beams`` of them,
+    :meth:`~toponav.core.types.LaserScan.endpoints`); ``weigh`` adds the
+    tempered field term, takes a virtual scale measurement from the best
+    particle so far (stored in the shared :class:`ScaleMemory`) and adds the
+    Laplace terms, all in log space, and returns ``exp`` of the result
+    shifted so that its maximum is 0.
+    """
+
+    def __init__(self, grid: OccupancyGrid, config: ScaleMCLConfig, direction: float, memory: ScaleMemory) -> None:
+        self.config = config
+        self.direction = float(direction)
+        self.memory = memory
+        self.field = LikelihoodField(grid, config.max_dist)
+        self.raycaster = Raycaster(grid, grid.occupied)
+        self._tables: dict[float, FieldTable] = {}
+        # The sketch axes on the grid's own axes (the kernel's frame).
+        g = float(grid.geometry.origin[2])
+        self._gca, self._gsa = math.cos(self.direction - g), math.sin(self.direction - g)
+        self.scan: LaserScan | None = None
+
+    def table(self, range_max: float) -> FieldTable:
+        """The float64 table of ``log pz`` per cell for one ``range_max`` [m]."""
+        key = float(range_max)
+        if key not in self._tables:
+            c = self.config
+            self._tables[key] = likelihood_table(
+                self.field, z_hit=c.z_hit, z_rand=c.z_rand, sigma_hit=c.sigma_hit, range_max=key, form="log"
+            )
+        return self._tables[key]
+
+    def metrics(self, particles: np.ndarray) -> np.ndarray:
+        """``(N, 2, 2)`` each particle's metric ``M = R diag(a, b) R^T`` on the grid's axes."""
+        a, b = particles[:, 3], particles[:, 4]
+        ca, sa = self._gca, self._gsa
+        m = np.empty((particles.shape[0], 2, 2))
+        m[:, 0, 0] = a * ca * ca + b * sa * sa
+        m[:, 0, 1] = (a - b) * ca * sa
+        m[:, 1, 0] = m[:, 0, 1]
+        m[:, 1, 1] = a * sa * sa + b * ca * ca
+        return m
+
+    def field_loglik(self, particles, scan: LaserScan, endpoints_base: np.ndarray | None = None) -> np.ndarray:
+        """``(N,)`` summed (untempered) field log-likelihood of ``(N, 5)`` particles for ``scan``."""
+        p = np.ascontiguousarray(particles, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 5:
+            raise ValueError(f"particles must be (N, 5), got shape {p.shape}")
+        e = scan.endpoints(self.config.max_beams) if endpoints_base is None else endpoints_base
+        return score_field(p, e, self.table(scan.range_max), metric=self.metrics(p), parallel=False)
+
+    def virtual_scales(
+        self, pose: np.ndarray, scan: LaserScan, scales=(1.0, 1.0), iterations: int = 3
+    ) -> tuple[float | None, float | None]:
+        """Eq. 8 at ``pose`` with this filter's settings (:func:`virtual_scales`)."""
+        cfg = self.config
+        return virtual_scales(
+            self.raycaster,
+            pose,
+            scan,
+            self.direction,
+            min_projection=cfg.min_projection,
+            beams=subsample_beams(np.asarray(scan.ranges).size, cfg.virtual_max_beams),
+            scales=scales,
+            iterations=iterations,
+            max_normal_angle=cfg.max_normal_angle,
+            min_beams=cfg.min_axis_beams,
+            scale_range=(cfg.min_scale, cfg.max_scale),
+        )
+
+    def observe(self, scan: LaserScan) -> np.ndarray | None:
+        """``(M, 2)`` end points [true m] in ``base_link``, or None when the scan has none."""
+        ends = scan.endpoints(self.config.max_beams)
+        if ends.shape[0] == 0:
+            return None
+        self.scan = scan
+        return ends
+
+    def weigh(self, particles: np.ndarray, weights: np.ndarray, endpoints_base: np.ndarray) -> np.ndarray:
+        """``exp(log w + T L - Laplace - max)`` ``(N,)`` (module docstring, eq. 7)."""
+        cfg = self.config
+        scan = self.scan
+        logw = np.log(weights) + cfg.temperature * self.field_loglik(particles, scan, endpoints_base)
+        best = particles[int(np.argmax(logw))]
+        av, bv = self.virtual_scales(best[:3], scan, scales=(best[3], best[4]), iterations=cfg.virtual_iterations)
+        mem = self.memory
+        mem.virtual = (av, bv)
+        for k, v in enumerate((av, bv)):
+            if v is not None:
+                mem.log_scale_sum[k] += math.log(v)
+                mem.scale_count[k] += 1
+        if av is not None:
+            logw -= np.abs(av - particles[:, 3]) / cfg.laplace_scale[0]
+        if bv is not None:
+            logw -= np.abs(bv - particles[:, 4]) / cfg.laplace_scale[1]
+        logw -= logw.max()
+        return np.exp(logw)
+
+
+class ScaleMCL(ParticleFilter):
     """Particle filter over ``(x, y, theta, a, b)`` on a sketched map.
+
+    The :class:`~toponav.localization.particle_filter.ParticleFilter` core
+    with :class:`ScaleMotion` (eq. 6) and :class:`ScaleMeasurement` (eq. 7),
+    which share a :class:`ScaleMemory`, and the posterior-mean estimate.
 
     Parameters
     ----------
@@ -486,6 +680,24 @@ class ScaleMCL:
     -----
     The filter must be initialised with :meth:`init_pose` (the paper's
     user-given start pose) before :meth:`update`.
+
+    Examples
+    --------
+    A room drawn 1.5 times too wide: the filter finds the scale along x.
+
+    >>> import numpy as np
+    >>> from toponav.core.types import LaserScan
+    >>> from toponav.maps.raycast import Raycaster
+    >>> room = np.zeros((60, 80), dtype=bool); room[[0, -1], :] = True; room[:, [0, -1]] = True
+    >>> world = OccupancyGrid.from_masks(room, 0.05)  # 4 x 3 m
+    >>> wide = np.zeros((60, 120), dtype=bool); wide[[0, -1], :] = True; wide[:, [0, -1]] = True
+    >>> sketch = OccupancyGrid.from_masks(wide, 0.05)  # drawn 6 x 3 m
+    >>> beams = np.linspace(-np.pi, np.pi, 180, endpoint=False)
+    >>> scan = LaserScan(Raycaster(world).cast_poses(np.array([2.0, 1.5, 0.0]), beams, 8.0), beams, 0.05, 8.0)
+    >>> f = ScaleMCL(sketch, ScaleMCLConfig(particles=300), np.random.default_rng(0), direction=0.0)
+    >>> a0, b0 = f.init_pose([3.0, 1.5, 0.0], [0.05, 0.05, 0.02], scan=scan)
+    >>> round(a0, 2), round(b0, 2)
+    (1.5, 1.0)
     """
 
     def __init__(self, grid: OccupancyGrid, config: ScaleMCLConfig, rng: np.random.Generator, direction: float) -> None:
@@ -495,31 +707,22 @@ class ScaleMCL:
             raise ConfigError(f"direction must be a finite angle [rad], got {direction!r}")
         self.grid = grid
         self.config = config
-        self.rng = rng
         self.direction = float(direction)
-        self._ca, self._sa = math.cos(self.direction), math.sin(self.direction)
-        self.field = LikelihoodField(grid, config.max_dist)
-        self.raycaster = Raycaster(grid, grid.occupied)
-        self._tables: dict[float, np.ndarray] = {}
-        n = config.particles
-        self._particles = np.zeros((n, 5), dtype=np.float64)
+        self.memory = ScaleMemory()
+        measurement = ScaleMeasurement(grid, config, self.direction, self.memory)
+        self.field = measurement.field
+        self.raycaster = measurement.raycaster
+        super().__init__(
+            ScaleMotion(config, self.direction, self.memory), measurement, rng, dim=5, particles=config.particles,
+            update_min_d=config.update_min_d, update_min_a=config.update_min_a,
+            resample_ess_ratio=config.resample_ess_ratio, confidence=config.confidence,
+        )  # fmt: skip
         self._particles[:, 3:] = 1.0
-        self._weights = np.full(n, 1.0 / n)
-        self._post_particles = self._particles
-        self._post_weights = self._weights
-        self._initialized = False
-        self._odom_ref: np.ndarray | None = None
-        self._odom_last: np.ndarray | None = None
-        self._force_update = True
-        self._virtual: tuple[float | None, float | None] = (None, None)
-        self.n_updates = 0
-        self.n_resamples = 0
-        self.monitor = ConfidenceMonitor(config.confidence)
 
     # -- initialisation ----------------------------------------------------------
     def initial_scales(self, pose, scan: LaserScan) -> tuple[float, float]:
         """``(a0, b0)`` from eq. 8 at ``pose``; 1 for an axis without enough beams."""
-        a, b = self._virtual_scales(np.asarray(pose, dtype=np.float64), scan)
+        a, b = self.sensor.virtual_scales(np.asarray(pose, dtype=np.float64), scan)
         return (1.0 if a is None else a), (1.0 if b is None else b)
 
     def init_pose(
@@ -585,36 +788,15 @@ class ScaleMCL:
         p[:, 3:] = (a0, b0)
         s_std = cfg.init_scale_std if scale_std is None else float(scale_std)
         if s_std > 0.0:
-            p[:, 3:] *= self._gamma(s_std, n)
+            p[:, 3:] *= _gamma(self.rng, s_std, n)
         np.clip(p[:, 3:], cfg.min_scale, cfg.max_scale, out=p[:, 3:])
-        self._particles = p
-        self._weights = np.full(n, 1.0 / n)
-        self._set_posterior()
-        self._initialized = True
-        self._force_update = True
-        self._virtual = (None, None)
+        self.memory.virtual = (None, None)
         # The sketch's overall scale per axis (scale_reversion): the mean log of the initial scales
         # and of every virtual measurement since.
-        self._log_scale_sum = np.log([a0, b0])
-        self._scale_count = np.ones(2)
-        self._odom_ref = None if self._odom_last is None else self._odom_last.copy()
-        self.monitor.reset()
+        self.memory.log_scale_sum = np.log([a0, b0])
+        self.memory.scale_count = np.ones(2)
+        self._reset(p)
         return a0, b0
-
-    @property
-    def n_particles(self) -> int:
-        return int(self._particles.shape[0])
-
-    def resize(self, particles: int) -> None:
-        """Resample the posterior to ``particles`` (after a re-localization with many)."""
-        n = int(particles)
-        if n < 1:
-            raise ConfigError(f"resize needs at least one particle, got {particles!r}")
-        w = self._weights / self._weights.sum()
-        idx = self.rng.choice(self._particles.shape[0], size=n, p=w)
-        self._particles = self._particles[idx].copy()
-        self._weights = np.full(n, 1.0 / n)
-        self._set_posterior()
 
     def _on_free(self, xy: np.ndarray) -> np.ndarray:
         """``(N,)`` whether sketch points ``(N, 2)`` lie on free cells of the drawing."""
@@ -625,17 +807,10 @@ class ScaleMCL:
         out[inside] = self.grid.free[rc[inside, 0], rc[inside, 1]]
         return out
 
-    def _gamma(self, sigma, n: int) -> np.ndarray:
-        """``(n, 2)`` Gamma draws with mean 1 and standard deviation ``sigma`` (one, or one per axis)."""
-        sig = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (2,))
-        out = np.ones((n, 2))
-        for k in range(2):
-            if sig[k] > 0.0:
-                v = sig[k] * sig[k]
-                out[:, k] = self.rng.gamma(1.0 / v, v, size=n)
-        return out
-
     # -- filtering ---------------------------------------------------------------
+    def _start(self) -> None:
+        raise ConfigError("ScaleMCL needs init_pose() before update(): the start pose is user-given")
+
     def update(self, odom, scan: LaserScan | None) -> bool:
         """Feed one odometry pose and, optionally, a scan.
 
@@ -656,156 +831,14 @@ class ScaleMCL:
         bool
             True when the filter ran a measurement update.
         """
-        odom = np.asarray(odom, dtype=np.float64).reshape(-1)
-        if odom.shape != (3,) or not np.all(np.isfinite(odom)):
-            raise ValueError(f"odom must be a finite (3,) pose, got {odom!r}")
-        if not self._initialized:
-            raise ConfigError("ScaleMCL needs init_pose() before update(): the start pose is user-given")
-        self._odom_last = odom.copy()
-        if self._odom_ref is None:
-            self._odom_ref = odom.copy()
-        d = relative(self._odom_ref, odom)
-        cfg = self.config
-        moved = math.hypot(d[0], d[1]) >= cfg.update_min_d or abs(d[2]) >= cfg.update_min_a
-        if not moved and not (scan is not None and self._force_update):
-            return False
-        if np.any(d != 0.0):
-            self._move(d)
-        self._odom_ref = odom.copy()
-        if scan is None:
-            self._force_update = True
-            return False
-        return self._measure(scan)
-
-    def _move(self, d: np.ndarray) -> None:
-        cfg = self.config
-        a1, a2, a3, a4 = cfg.alphas
-        trans = math.hypot(d[0], d[1])
-        rot = abs(float(d[2]))
-        sd_t = a3 * trans + a4 * rot
-        sd_r = a1 * rot + a2 * trans
-        n = self._particles.shape[0]
-        noise = self.rng.standard_normal((n, 3)) if (sd_t > 0.0 or sd_r > 0.0) else np.zeros((n, 3))
-        travel = min(trans / cfg.update_min_d, 4.0) if cfg.update_min_d > 0.0 else 1.0
-        sig = np.full(2, cfg.scale_sigma * math.sqrt(travel))
-        for k in range(2):
-            if self._virtual[k] is None:
-                sig[k] *= cfg.unobserved_scale_noise
-        gam = self._gamma(sig, n)
-        if trans > 0.0 and (cfg.scale_jump_rate > 0.0 or cfg.scale_reversion > 0.0):
-            along = self._axis_travel(d)
-            if cfg.scale_jump_rate > 0.0:
-                gam *= self._jumps(along)
-            if cfg.scale_reversion > 0.0:
-                log_ref = self._log_scale_sum / self._scale_count
-                gam *= np.exp(cfg.scale_reversion * along * (log_ref - np.log(self._particles[:, 3:5])))
-        out = np.empty_like(self._particles)
-        scale_motion(
-            self._particles, float(d[0]), float(d[1]), float(d[2]), sd_t, sd_r, noise, gam,
-            self._ca, self._sa, cfg.min_scale, cfg.max_scale, out,
-        )  # fmt: skip
-        self._particles = out
-        self._set_posterior()
-
-    def _axis_travel(self, d: np.ndarray) -> np.ndarray:
-        """``(N, 2)`` length [m] of the motion ``d`` along each particle's two sketch axes."""
-        rel = self._particles[:, 2] - self.direction
-        c, s = np.cos(rel), np.sin(rel)
-        return np.abs(np.stack([c * d[0] - s * d[1], s * d[0] + c * d[1]], axis=-1))
-
-    def _jumps(self, along: np.ndarray) -> np.ndarray:
-        """``(N, 2)`` scale-jump factors for the axis travel ``along`` (1 where a scale does not jump)."""
-        cfg = self.config
-        n = along.shape[0]
-        jump = self.rng.random((n, 2)) < -np.expm1(-cfg.scale_jump_rate * along)
-        out = np.ones((n, 2))
-        k = int(np.count_nonzero(jump))
-        if k:
-            out[jump] = np.exp(cfg.scale_jump_sigma * self.rng.standard_normal(k))
-        return out
-
-    def _table(self, range_max: float) -> np.ndarray:
-        key = float(range_max)
-        if key not in self._tables:
-            if not (key > 0.0 and np.isfinite(key)):
-                raise ConfigError(f"scan range_max must be a positive number, got {range_max!r}")
-            c = self.config
-            d = self.field.dist.astype(np.float64)
-            rand = c.z_rand / key
-            t = np.log(c.z_hit * np.exp(-(d * d) / (2.0 * c.sigma_hit**2)) + rand)
-            t[self.grid.unknown] = math.log(rand)
-            self._tables[key] = np.append(t.ravel(), math.log(rand))
-        return self._tables[key]
+        return super().update(odom, scan)
 
     def field_loglik(self, particles, scan: LaserScan, endpoints_base: np.ndarray | None = None) -> np.ndarray:
         """``(N,)`` summed (untempered) field log-likelihood of ``(N, 5)`` particles for ``scan``."""
-        p = np.ascontiguousarray(particles, dtype=np.float64)
-        if p.ndim != 2 or p.shape[1] != 5:
-            raise ValueError(f"particles must be (N, 5), got shape {p.shape}")
-        e = scan_endpoints_base(scan, self.config.max_beams) if endpoints_base is None else endpoints_base
-        e = np.asarray(e, dtype=np.float64).reshape(-1, 2)
-        ex = np.ascontiguousarray(e[:, 0])
-        ey = np.ascontiguousarray(e[:, 1])
-        g = self.field.geometry
-        ox, oy, oyaw = g.origin
-        rows, cols = g.shape
-        out = np.empty(p.shape[0], dtype=np.float64)
-        idx = np.empty(ex.size, dtype=np.int64)
-        return scaled_field_loglik(
-            p, ex, ey, self._table(scan.range_max), rows, cols, ox, oy, oyaw, 1.0 / g.resolution,
-            self._ca, self._sa, idx, out,
-        )  # fmt: skip
+        return self.sensor.field_loglik(particles, scan, endpoints_base)
 
-    def _virtual_scales(
-        self, pose: np.ndarray, scan: LaserScan, scales=(1.0, 1.0), iterations: int = 3
-    ) -> tuple[float | None, float | None]:
-        cfg = self.config
-        return virtual_scales(
-            self.raycaster,
-            pose,
-            scan,
-            self.direction,
-            min_projection=cfg.min_projection,
-            beams=subsample_beams(np.asarray(scan.ranges).size, cfg.virtual_max_beams),
-            scales=scales,
-            iterations=iterations,
-            max_normal_angle=cfg.max_normal_angle,
-            min_beams=cfg.min_axis_beams,
-            scale_range=(cfg.min_scale, cfg.max_scale),
-        )
-
-    def _measure(self, scan: LaserScan) -> bool:
-        cfg = self.config
-        ends = scan_endpoints_base(scan, cfg.max_beams)
-        if ends.shape[0] == 0:
-            self._force_update = True
-            return False
-        self._force_update = False
-        logw = np.log(self._weights) + cfg.temperature * self.field_loglik(self._particles, scan, ends)
-        best = self._particles[int(np.argmax(logw))]
-        av, bv = self._virtual_scales(best[:3], scan, scales=(best[3], best[4]), iterations=cfg.virtual_iterations)
-        self._virtual = (av, bv)
-        for k, v in enumerate((av, bv)):
-            if v is not None:
-                self._log_scale_sum[k] += math.log(v)
-                self._scale_count[k] += 1
-        if av is not None:
-            logw -= np.abs(av - self._particles[:, 3]) / cfg.laplace_scale[0]
-        if bv is not None:
-            logw -= np.abs(bv - self._particles[:, 4]) / cfg.laplace_scale[1]
-        logw -= logw.max()
-        w = np.exp(logw)
-        self._weights = w / w.sum()
-        self._set_posterior()
-        self.n_updates += 1
-        self._judge(ends)
-        if self.n_eff < cfg.resample_ess_ratio * self._particles.shape[0]:
-            idx = systematic_resample(self._weights, self.rng)
-            self._particles = self._particles[idx]
-            n = self._particles.shape[0]
-            self._weights = np.full(n, 1.0 / n)
-            self.n_resamples += 1
-        return True
+    def _after_weighing(self, endpoints_base: np.ndarray, total: float) -> None:
+        self._judge(endpoints_base)
 
     def _judge(self, endpoints_base: np.ndarray) -> None:
         """Feed the monitor: the fit of the scaled scan at the posterior mean, and its spread."""
@@ -815,36 +848,10 @@ class ScaleMCL:
         fit = float(np.count_nonzero(d <= self.config.confidence.fit_tolerance) / max(len(d), 1))
         self.monitor.update(fit, float(np.hypot(std[0], std[1])))
 
-    @property
-    def state(self) -> LocalizerState:
-        """``tracking``, ``uncertain`` or ``lost``: the filter's verdict after its last
-        measurement update (see :mod:`toponav.localization.confidence`); ``uncertain`` until one."""
-        return self.monitor.state
-
-    def _set_posterior(self) -> None:
-        # Arrays are replaced, never written in place, so these stay valid.
-        self._post_particles = self._particles
-        self._post_weights = self._weights
-
     # -- read-out ------------------------------------------------------------------
-    @property
-    def particles(self) -> np.ndarray:
-        """``(N, 5)`` read-only particles ``(x, y, theta, a, b)`` at the last filter update."""
-        return _readonly(self._particles)
-
-    @property
-    def weights(self) -> np.ndarray:
-        """``(N,)`` read-only normalized weights of :attr:`particles`."""
-        return _readonly(self._weights)
-
-    @property
-    def n_eff(self) -> float:
-        """Effective sample size ``1 / sum(w**2)``."""
-        return float(1.0 / np.dot(self._weights, self._weights))
-
     def virtual_measurement(self) -> tuple[float | None, float | None]:
         """The last virtual scale measurement ``(a', b')`` (None on an axis without one)."""
-        return self._virtual
+        return self.memory.virtual
 
     def _stats(self) -> tuple[np.ndarray, np.ndarray]:
         """Weighted mean ``(5,)`` and standard deviations ``(5,)`` of the posterior of the last update."""
@@ -868,7 +875,7 @@ class ScaleMCL:
             raise ConfigError("ScaleMCL has no estimate before init_pose()")
         mean, _ = self._stats()
         if self._odom_ref is not None and self._odom_last is not None:
-            d = relative(self._odom_ref, self._odom_last)
+            d = self._odom_since_update()
             if np.any(d != 0.0):
                 c, s = math.cos(mean[2]), math.sin(mean[2])
                 dm = np.array([c * d[0] - s * d[1], s * d[0] + c * d[1]])

@@ -25,7 +25,7 @@ import numpy as np
 from toponav.core.errors import ConfigError
 from toponav.core.se2 import compose, inverse, relative, transform_points, wrap_angle
 from toponav.core.types import LaserScan
-from toponav.localization import _scan_match_kernels as K
+from toponav.localization.field_scoring import likelihood_table, score_field
 from toponav.maps.distance import LikelihoodField
 from toponav.maps.grid import OccupancyGrid
 
@@ -151,21 +151,12 @@ class ScanMatcher:
     ) -> None:
         self.config = cfg = config or ScanMatcherConfig()
         self.field = field if field is not None else LikelihoodField(grid, cfg.max_dist)
-        d = self.field.dist.astype(np.float64).ravel()
-        table = np.log(cfg.z_hit * np.exp(-0.5 * (d / cfg.sigma) ** 2) + cfg.z_rand) - math.log(cfg.z_rand)
-        self._flat = np.ascontiguousarray(np.append(table, 0.0))
-        g = self.field.geometry
-        self._geo = (int(g.shape[0]), int(g.shape[1]), float(g.origin[0]), float(g.origin[1]), float(g.origin[2]))
-        self._inv_res = 1.0 / float(g.resolution)
+        self.table = likelihood_table(self.field, z_hit=cfg.z_hit, z_rand=cfg.z_rand, sigma_hit=cfg.sigma, form="gain")
 
     def score(self, poses, points_base) -> np.ndarray:
         """Summed per-point log-likelihood ``(K,)`` of ``points_base`` ``(M, 2)`` at ``poses`` ``(K, 3)``."""
-        poses = np.ascontiguousarray(np.asarray(poses, dtype=np.float64).reshape(-1, 3))
-        pts = np.asarray(points_base, dtype=np.float64).reshape(-1, 2)
-        ex, ey = np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1])
-        rows, cols, ox, oy, oyaw = self._geo
-        out = np.empty(len(poses))
-        return K.score_poses(poses, ex, ey, self._flat, rows, cols, ox, oy, oyaw, self._inv_res, out)
+        poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+        return score_field(poses, points_base, self.table, parallel=False)
 
     def inlier_fraction(self, pose, points_base) -> float:
         """Share of ``points_base`` within ``inlier_dist`` of a wall when the robot is at ``pose``."""
@@ -221,14 +212,10 @@ class ScanMatcher:
 
 
 def scan_points_base(scan: LaserScan, max_beams: int, max_range: float) -> np.ndarray:
-    """``(M, 2)`` end points [m] in ``base_link`` of up to ``max_beams`` returns (evenly subsampled)
-    nearer than ``max_range``; no-return beams are dropped."""
-    r = np.asarray(scan.ranges, dtype=np.float64)
-    keep = np.isfinite(r) & (r < min(scan.range_max * 0.999, max_range)) & (r >= scan.range_min)
-    idx = np.flatnonzero(keep)
-    if len(idx) > max_beams:
-        idx = idx[np.linspace(0, len(idx) - 1, max_beams).round().astype(np.int64)]
-    return scan.points_base(only_valid=False)[idx]
+    """``(M, 2)`` end points [m] in ``base_link`` of up to ``max_beams`` returns no farther than
+    ``max_range``, evenly spaced among the returns: :meth:`LaserScan.endpoints(max_beams,
+    max_range=max_range, among="returns") <toponav.core.types.LaserScan.endpoints>`."""
+    return scan.endpoints(int(max_beams), max_range=float(max_range), among="returns")
 
 
 class ScanEvidence:

@@ -1,11 +1,13 @@
 """Laser sensor models for particle filters.
 
 :class:`LikelihoodFieldModel` is Nav2 AMCL's ``likelihood_field`` model. A
-scan is subsampled to ``max_beams`` evenly spaced beams; beams that read
-``range_max``, NaN or below ``range_min`` are skipped (AMCL maps readings at
-or below ``range_min`` to ``range_max``). Each remaining endpoint, moved into
-the map frame by the particle pose and ``T_base_laser``, reads the obstacle
-distance ``z`` of its cell (``max_dist`` off the map) and scores
+scan is subsampled to ``max_beams`` evenly spaced beams and the non-returns
+among them are skipped (:meth:`LaserScan.endpoints
+<toponav.core.types.LaserScan.endpoints>`: NaN, below ``range_min``, at
+``range_max``). Each remaining endpoint, moved into the map frame by the
+particle pose and ``T_base_laser``, reads the obstacle distance ``z`` of its
+cell (``max_dist`` off the map; an unknown cell reads its own distance, see
+:mod:`~toponav.localization.field_scoring`) and scores
 
     pz = z_hit * exp(-z**2 / (2 sigma_hit**2)) + z_rand / range_max.
 
@@ -15,8 +17,10 @@ beams while the sum keeps one bad beam (an unmapped obstacle, a person) from
 vetoing a particle. ``p`` is not a normalized probability.
 
 Because ``pz`` depends only on the cell, the model precomputes ``pz**3`` per
-cell (float32) for each ``range_max`` it sees; a beam then costs one table
-load.
+cell (float32) for each ``range_max`` it sees
+(:func:`~toponav.localization.field_scoring.likelihood_table`); a beam then
+costs one table load in the one scoring kernel
+(:func:`~toponav.localization.field_scoring.score_field`).
 
 :class:`ProductFieldModel` reads the same field but combines the beams as a
 tempered product, ``exp((L - L_max) / T)`` with ``L = sum log pz``: sharper,
@@ -25,34 +29,73 @@ it wins tracking on real logs (``docs/real-data.md``).
 Both are registered in :data:`SENSOR_MODELS` (``"likelihood_field"``,
 ``"likelihood_field_product"``) and build themselves from an
 :class:`~toponav.localization.mcl.MCLConfig` with ``from_mcl(field, config)``;
-``MCLConfig.sensor_model`` picks one by name.
+``MCLConfig.sensor_model`` picks one by name. What a registered model offers
+is the :class:`ScanModel` protocol.
+
+Examples
+--------
+>>> import numpy as np
+>>> from toponav.core.types import LaserScan
+>>> from toponav.maps.grid import OccupancyGrid
+>>> occ = np.zeros((40, 40), dtype=bool); occ[:, 30] = True  # a wall at x = 1.5 m
+>>> model = LikelihoodFieldModel(LikelihoodField(OccupancyGrid.from_masks(occ, 0.05), 2.0))
+>>> scan = LaserScan(np.array([1.0, 8.0]), np.array([0.0, 0.5]), 0.05, 8.0)
+>>> model.endpoints(scan)  # the second beam is no return
+array([[1., 0.]])
+>>> model.score(np.array([[0.5, 1.0, 0.0], [0.0, 1.0, 0.0]]), scan).round(3)  # on the wall, 0.5 m short
+array([1.126, 1.001])
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
-import numba
 import numpy as np
 
 from toponav.core.errors import ConfigError
 from toponav.core.registry import Registry
-from toponav.core.se2 import transform_points
-from toponav.core.types import LaserScan
-from toponav.localization._mcl_kernels import likelihood_field_parallel, likelihood_field_serial
-from toponav.localization._product_kernels import sum_lookups_parallel, sum_lookups_serial
+from toponav.core.types import LaserScan, subsample_beams
+from toponav.localization.field_scoring import PARALLEL_MIN_EVALS, FieldTable, likelihood_table, score_field
 from toponav.maps.distance import LikelihoodField
 
 if TYPE_CHECKING:
     from toponav.localization.mcl import MCLConfig
 
+__all__ = [
+    "PARALLEL_MIN_EVALS",
+    "SENSOR_MODELS",
+    "LikelihoodFieldConfig",
+    "LikelihoodFieldModel",
+    "ProductFieldConfig",
+    "ProductFieldModel",
+    "ScanModel",
+    "scan_endpoints_base",
+    "subsample_beams",
+]
+
 SENSOR_MODELS: Registry = Registry("sensor model")
 
-# From this many beam evaluations (particles x beams) on, the kernel threads
-# over particles; below, thread start-up costs more than it saves.
-PARALLEL_MIN_EVALS = 500_000
+
+@runtime_checkable
+class ScanModel(Protocol):
+    """What :data:`SENSOR_MODELS` holds: a laser model that scores ``(N, 3)`` poses for one scan.
+
+    :class:`~toponav.localization.mcl.MonteCarloLocalizer` wraps the one its
+    configuration names in its measurement step
+    (:class:`~toponav.localization.mcl.ScanMeasurement`). A model registers
+    under a name and offers ``from_mcl(field, config)`` (with a
+    ``needs_grid = True`` class attribute it also gets ``grid=``).
+    """
+
+    def endpoints(self, scan: LaserScan) -> np.ndarray:
+        """``(M, 2)`` end points [m] in ``base_link`` of the beams the model weighs; none: skip the scan."""
+        ...
+
+    def score(self, particles, scan: LaserScan, endpoints_base=None, out=None, parallel=None) -> np.ndarray:
+        """``(N,)`` non-negative likelihood factors of the poses ``particles`` ``(N, 3)``."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -93,44 +136,17 @@ class LikelihoodFieldConfig:
                 raise ConfigError(f"{name} must be a positive number, got {v!r}")
 
 
-def subsample_beams(n_beams: int, max_beams: int) -> np.ndarray:
-    """Indices ``(min(n_beams, max_beams),)`` of evenly spaced beams, first and last included."""
-    if n_beams <= max_beams:
-        return np.arange(n_beams)
-    if max_beams == 1:
-        return np.array([n_beams // 2])
-    return np.unique(np.round(np.linspace(0.0, n_beams - 1, max_beams)).astype(np.int64))
-
-
 def scan_endpoints_base(scan: LaserScan, max_beams: int) -> np.ndarray:
-    """Endpoints ``(M, 2)`` [m] in ``base_link`` of the subsampled, valid beams of ``scan``."""
-    r = np.asarray(scan.ranges, dtype=np.float64)
-    a = np.asarray(scan.angles, dtype=np.float64)
-    if r.shape != a.shape or r.ndim != 1:
-        raise ValueError(f"scan ranges {r.shape} and angles {a.shape} must be equal (N,) arrays")
-    idx = subsample_beams(r.size, int(max_beams))
-    r, a = r[idx], a[idx]
-    ok = np.isfinite(r) & (r > scan.range_min) & (r < scan.range_max)
-    r, a = r[ok], a[ok]
-    p_laser = np.stack([r * np.cos(a), r * np.sin(a)], axis=-1)
-    return transform_points(np.asarray(scan.T_base_laser, dtype=np.float64), p_laser).reshape(-1, 2)
+    """End points ``(M, 2)`` [m] in ``base_link`` of the subsampled returns of ``scan``:
+    :meth:`LaserScan.endpoints(max_beams) <toponav.core.types.LaserScan.endpoints>`."""
+    return scan.endpoints(int(max_beams))
 
 
-def _kernel_inputs(particles, scan: LaserScan, endpoints_base, endpoints) -> tuple[np.ndarray, ...]:
-    """Contiguous ``(N, 3)`` particles and the end points' ``x``, ``y`` in ``base_link`` for a kernel."""
+def _particles(particles) -> np.ndarray:
     p = np.ascontiguousarray(particles, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] != 3:
         raise ValueError(f"particles must be (N, 3), got shape {p.shape}")
-    e = endpoints(scan) if endpoints_base is None else np.asarray(endpoints_base, dtype=np.float64)
-    return p, np.ascontiguousarray(e[:, 0]), np.ascontiguousarray(e[:, 1])
-
-
-def beam_table(field: LikelihoodField, config: LikelihoodFieldConfig, range_max: float) -> np.ndarray:
-    """``(rows, cols)`` float32 table of ``pz**3`` per cell for one ``range_max`` [m]."""
-    d = field.dist
-    k = np.float32(-1.0 / (2.0 * config.sigma_hit**2))
-    pz = np.float32(config.z_hit) * np.exp(d * d * k) + np.float32(config.z_rand / range_max)
-    return np.ascontiguousarray(pz * pz * pz, dtype=np.float32)
+    return p
 
 
 @SENSOR_MODELS.register("likelihood_field")
@@ -154,28 +170,26 @@ class LikelihoodFieldModel:
             )
         self.field = field
         self.config = config
-        self._tables: dict[float, tuple[np.ndarray, float]] = {}
+        self._tables: dict[float, FieldTable] = {}
 
     @classmethod
     def from_mcl(cls, field: LikelihoodField, mcl: MCLConfig) -> LikelihoodFieldModel:
         """The model an :class:`~toponav.localization.mcl.MCLConfig` names, on ``field``."""
         return cls(field, mcl.sensor())
 
-    def _table(self, range_max: float) -> tuple[np.ndarray, float]:
-        """``(rows * cols + 1,)`` float32 table of ``pz**3`` in C order, then the off-grid value; that value."""
+    def table(self, range_max: float) -> FieldTable:
+        """The float32 table of ``pz**3`` per cell (and off the grid) for one ``range_max`` [m]."""
         key = float(range_max)
         if key not in self._tables:
-            if not (key > 0.0 and np.isfinite(key)):
-                raise ConfigError(f"scan range_max must be a positive number, got {range_max!r}")
             c = self.config
-            off = np.float32((c.z_hit * np.exp(-(c.max_dist**2) / (2.0 * c.sigma_hit**2)) + c.z_rand / key) ** 3)
-            flat = np.append(beam_table(self.field, c, key).ravel(), off).astype(np.float32)
-            self._tables[key] = (flat, float(off))
+            self._tables[key] = likelihood_table(
+                self.field, z_hit=c.z_hit, z_rand=c.z_rand, sigma_hit=c.sigma_hit, range_max=key, form="cube"
+            )
         return self._tables[key]
 
     def endpoints(self, scan: LaserScan) -> np.ndarray:
         """Endpoints ``(M, 2)`` [m] in ``base_link`` of the beams the model uses."""
-        return scan_endpoints_base(scan, self.config.max_beams)
+        return scan.endpoints(self.config.max_beams)
 
     def score(
         self,
@@ -206,17 +220,9 @@ class LikelihoodFieldModel:
         numpy.ndarray
             ``(N,)`` float64, each ``>= 1``; exactly 1 when no beam is usable.
         """
-        p, ex, ey = _kernel_inputs(particles, scan, endpoints_base, self.endpoints)
-        flat, _ = self._table(scan.range_max)
-        if out is None:
-            out = np.empty(p.shape[0], dtype=np.float64)
-        if parallel is None:
-            parallel = p.shape[0] * ex.size >= PARALLEL_MIN_EVALS and numba.get_num_threads() > 1
-        kernel = likelihood_field_parallel if parallel else likelihood_field_serial
-        g = self.field.geometry
-        ox, oy, oyaw = g.origin
-        rows, cols = g.shape
-        return kernel(p, ex, ey, flat, rows, cols, ox, oy, oyaw, 1.0 / g.resolution, out)
+        p = _particles(particles)
+        e = self.endpoints(scan) if endpoints_base is None else endpoints_base
+        return score_field(p, e, self.table(scan.range_max), offset=1.0, parallel=parallel, out=out)
 
 
 @dataclass(frozen=True)
@@ -308,7 +314,7 @@ class ProductFieldModel:
     Parameters
     ----------
     field
-        Obstacle distance field of an axis-aligned grid; ``max_dist`` must
+        Obstacle distance field of the map (any origin yaw); ``max_dist`` must
         match the configuration's.
     config
         Model parameters.
@@ -318,11 +324,9 @@ class ProductFieldModel:
         config = config or ProductFieldConfig()
         if abs(field.max_dist - config.max_dist) > 1e-12:
             raise ConfigError(f"likelihood field max_dist {field.max_dist} != model max_dist {config.max_dist}")
-        if field.geometry.rotated:
-            raise ConfigError("the product field model needs an axis-aligned grid (origin yaw 0)")
         self.field = field
         self.config = config
-        self._tables: dict[float, tuple[np.ndarray, float]] = {}
+        self._tables: dict[float, FieldTable] = {}
         self.n_scored = 0
         self.n_gated = 0
 
@@ -338,33 +342,26 @@ class ProductFieldModel:
         miss = math.log(c.z_hit * math.exp(-(c.max_dist**2) / (2.0 * c.sigma_hit**2)) + c.z_rand / range_max)
         return c.min_explained * hit + (1.0 - c.min_explained) * miss
 
-    def _table(self, range_max: float) -> tuple[np.ndarray, float]:
+    def table(self, range_max: float) -> FieldTable:
+        """The float32 table of ``log pz`` per cell (and off the grid) for one ``range_max`` [m]."""
         key = float(range_max)
         if key not in self._tables:
-            if not (key > 0.0 and math.isfinite(key)):
-                raise ConfigError(f"scan range_max must be a positive number, got {range_max!r}")
             c = self.config
-            k = -1.0 / (2.0 * c.sigma_hit**2)
-            d = self.field.dist.astype(np.float64)
-            table = np.log(c.z_hit * np.exp(d * d * k) + c.z_rand / key).astype(np.float32)
-            off = math.log(c.z_hit * math.exp(c.max_dist**2 * k) + c.z_rand / key)
-            self._tables[key] = (np.ascontiguousarray(table), float(np.float32(off)))
+            self._tables[key] = likelihood_table(
+                self.field, z_hit=c.z_hit, z_rand=c.z_rand, sigma_hit=c.sigma_hit, range_max=key, form="log",
+                dtype=np.float32,
+            )  # fmt: skip
         return self._tables[key]
 
     def endpoints(self, scan: LaserScan) -> np.ndarray:
         """End points ``(M, 2)`` [m] in ``base_link`` of the beams the model uses."""
-        e = scan_endpoints_base(scan, self.config.max_beams)
-        o = np.asarray(scan.T_base_laser, dtype=np.float64)[:2]
-        return e[np.hypot(e[:, 0] - o[0], e[:, 1] - o[1]) <= self.config.max_range]
+        return scan.endpoints(self.config.max_beams, max_range=self.config.max_range)
 
     def log_likelihood(self, particles, scan: LaserScan, endpoints_base: np.ndarray | None = None) -> np.ndarray:
         """``(N,)`` summed ``log pz`` of each particle (untempered)."""
-        p, ex, ey = _kernel_inputs(particles, scan, endpoints_base, self.endpoints)
-        table, off = self._table(scan.range_max)
-        out = np.empty(p.shape[0], dtype=np.float64)
-        kernel = sum_lookups_parallel if p.shape[0] * ex.size >= PARALLEL_MIN_EVALS else sum_lookups_serial
-        g = self.field.geometry
-        return kernel(p, ex, ey, table, g.origin[0], g.origin[1], 1.0 / g.resolution, off, out)
+        p = _particles(particles)
+        e = self.endpoints(scan) if endpoints_base is None else endpoints_base
+        return score_field(p, e, self.table(scan.range_max))
 
     def score(
         self, particles, scan: LaserScan, endpoints_base: np.ndarray | None = None, out=None, parallel=None
