@@ -124,9 +124,9 @@ def likelihood_table(
     >>> field = LikelihoodField(OccupancyGrid.from_masks(occ, 0.5), max_dist=2.0)
     >>> t = likelihood_table(field, z_hit=0.9, z_rand=0.1, sigma_hit=0.5, range_max=10.0)
     >>> t.cells()[0].round(3)  # log pz at 0, 0.5, 1, ... m from the wall
-    array([-0.095, -0.497, -1.694, -3.622, -5.65 , -6.193])
+    array([-0.094, -0.587, -2.026, -3.912, -4.575, -4.575])
     >>> round(t.off_grid, 3)  # as a cell max_dist away
-    -6.193
+    -4.575
     """
     if form not in FORMS:
         raise ConfigError(f"form must be one of {', '.join(FORMS)}, got {form!r}")

@@ -288,11 +288,11 @@ class MonteCarloLocalizer(ParticleFilter):
     >>> beams = np.linspace(-np.pi, np.pi, 90, endpoint=False)
     >>> truth = np.array([1.5, 1.5, 0.2])
     >>> scan = LaserScan(Raycaster(grid).cast_poses(truth, beams, 8.0), beams, 0.05, 8.0)
-    >>> mcl = MonteCarloLocalizer(grid, MCLConfig(particles=500), np.random.default_rng(0))
+    >>> cfg = MCLConfig(particles=500, update_min_d=0.0, update_min_a=0.0)  # weigh every scan
+    >>> mcl = MonteCarloLocalizer(grid, cfg, np.random.default_rng(0))
     >>> mcl.init_pose([1.7, 1.4, 0.1], [0.2, 0.2, 0.1])
     >>> for _ in range(5):
-    ...     _ = mcl.update([0.0, 0.0, 0.0], scan)  # the first scan after a start is weighed
-    ...     mcl._force_update = True  # (weigh the same scan again, for the example)
+    ...     _ = mcl.update([0.0, 0.0, 0.0], scan)  # standing still
     >>> bool(np.hypot(*(mcl.estimate()[:2] - truth[:2])) < 0.1)
     True
     """

@@ -136,7 +136,7 @@ class ParticleFilter:
     ...         return weights * np.exp(-0.5 * ((10.0 - particles[:, 0] - r) / 0.1) ** 2)
     >>> rng = np.random.default_rng(0)
     >>> pf = ParticleFilter(Along(), EndRange(), rng, dim=1, particles=500, update_min_d=0.0, update_min_a=0.0)
-    >>> pf._reset(rng.uniform(0.0, 10.0, (500, 1)))
+    >>> pf.init_particles(rng.uniform(0.0, 10.0, (500, 1)))
     >>> for k in range(5):
     ...     _ = pf.update([0.5 * k, 0.0, 0.0], 10.0 - 2.0 - 0.5 * k)  # the robot starts at 2 m
     >>> round(float(pf.weights @ pf.particles[:, 0]), 1)
@@ -195,6 +195,17 @@ class ParticleFilter:
         self.monitor.reset()
         # The initial state describes the robot now: motion counts from here.
         self._odom_ref = None if self._odom_last is None else self._odom_last.copy()
+
+    def init_particles(self, particles) -> None:
+        """Start from ``particles`` ``(N, D)`` with equal weights (a filter's own initialisers, such as
+        :meth:`MonteCarloLocalizer.init_pose <toponav.localization.mcl.MonteCarloLocalizer.init_pose>`,
+        draw them for it)."""
+        p = np.array(particles, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != self._particles.shape[1] or p.shape[0] < 1:
+            raise ConfigError(f"particles must be (N, {self._particles.shape[1]}) with N >= 1, got shape {p.shape}")
+        if not np.all(np.isfinite(p)):
+            raise ConfigError("particles must be finite")
+        self._reset(p)
 
     def _start(self) -> None:
         """Called by :meth:`update` before any initialisation; the default refuses."""

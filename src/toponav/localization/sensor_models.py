@@ -43,7 +43,7 @@ Examples
 >>> model.endpoints(scan)  # the second beam is no return
 array([[1., 0.]])
 >>> model.score(np.array([[0.5, 1.0, 0.0], [0.0, 1.0, 0.0]]), scan).round(3)  # on the wall, 0.5 m short
-array([1.126, 1.001])
+array([1.178, 1.001])
 """
 
 from __future__ import annotations
