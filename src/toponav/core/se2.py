@@ -13,7 +13,16 @@ _TWO_PI = 2.0 * np.pi
 
 
 def wrap_angle(a):
-    """Wrap angles [rad] to ``[-pi, pi)``; works on scalars and arrays."""
+    """Wrap angles [rad] to ``[-pi, pi)``; works on scalars and arrays.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> float(wrap_angle(3 * np.pi / 2)) == -np.pi / 2
+    True
+    >>> wrap_angle([np.pi, -np.pi, 7.0]).round(4)  # pi wraps to -pi
+    array([-3.1416, -3.1416,  0.7168])
+    """
     return (np.asarray(a, dtype=np.float64) + np.pi) % _TWO_PI - np.pi
 
 
@@ -25,7 +34,18 @@ def _as_poses(p) -> np.ndarray:
 
 
 def compose(T_a_b, T_b_c) -> np.ndarray:
-    """``T_a_c = T_a_b (+) T_b_c``; shapes ``(3,)`` or ``(N, 3)``, broadcast."""
+    """``T_a_c = T_a_b (+) T_b_c``; shapes ``(3,)`` or ``(N, 3)``, broadcast.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> T_map_base = np.array([1.0, 2.0, np.pi / 2])
+    >>> T_base_laser = np.array([0.2, 0.0, 0.0])  # 20 cm ahead of the base
+    >>> compose(T_map_base, T_base_laser).round(6)  # ahead of a base facing +y is +y
+    array([1.      , 2.2     , 1.570796])
+    >>> compose(T_map_base, np.zeros((2, 3))).shape  # one pose against a batch
+    (2, 3)
+    """
     a = _as_poses(T_a_b)
     b = _as_poses(T_b_c)
     c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
@@ -36,7 +56,15 @@ def compose(T_a_b, T_b_c) -> np.ndarray:
 
 
 def inverse(T_a_b) -> np.ndarray:
-    """``T_b_a``, the inverse of ``T_a_b``."""
+    """``T_b_a``, the inverse of ``T_a_b``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> T = np.array([1.0, 2.0, 0.5])
+    >>> np.allclose(compose(T, inverse(T)), 0.0)
+    True
+    """
     a = _as_poses(T_a_b)
     c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
     x = -c * a[..., 0] - s * a[..., 1]
@@ -45,7 +73,16 @@ def inverse(T_a_b) -> np.ndarray:
 
 
 def relative(T_a_b, T_a_c) -> np.ndarray:
-    """``T_b_c = inverse(T_a_b) (+) T_a_c``: pose of ``c`` seen from ``b``."""
+    """``T_b_c = inverse(T_a_b) (+) T_a_c``: pose of ``c`` seen from ``b``.
+
+    Examples
+    --------
+    The odometry increment between two cumulative odometry poses, in the first ``base_link``:
+
+    >>> import numpy as np
+    >>> relative([0.0, 0.0, np.pi / 2], [0.0, 1.0, np.pi / 2]).round(6)  # 1 m straight ahead
+    array([1., 0., 0.])
+    """
     return compose(inverse(T_a_b), T_a_c)
 
 
@@ -54,6 +91,16 @@ def transform_points(T_a_b, p_b) -> np.ndarray:
 
     With a batch of poses ``(N, 3)`` and points ``(M, 2)`` the result is
     ``(N, M, 2)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> p_laser = np.array([[1.0, 0.0], [0.0, 1.0]])
+    >>> transform_points([2.0, 0.0, np.pi / 2], p_laser).round(6)
+    array([[2., 1.],
+           [1., 0.]])
+    >>> transform_points(np.zeros((4, 3)), p_laser).shape
+    (4, 2, 2)
     """
     T = _as_poses(T_a_b)
     p = np.asarray(p_b, dtype=np.float64)
@@ -71,12 +118,24 @@ def transform_points(T_a_b, p_b) -> np.ndarray:
 
 
 def distance(p, q) -> np.ndarray:
-    """Euclidean distance [m] between the positions of poses or points."""
+    """Euclidean distance [m] between the positions of poses or points.
+
+    Examples
+    --------
+    >>> float(distance([0.0, 0.0, 1.0], [3.0, 4.0, -2.0]))  # headings ignored
+    5.0
+    """
     p = np.asarray(p, dtype=np.float64)
     q = np.asarray(q, dtype=np.float64)
     return np.hypot(p[..., 0] - q[..., 0], p[..., 1] - q[..., 1])
 
 
 def near(p, q, dxy: float, dth: float) -> bool:
-    """Whether poses ``p`` and ``q`` ``(3,)`` lie within ``dxy`` [m] and ``dth`` [rad] of each other."""
+    """Whether poses ``p`` and ``q`` ``(3,)`` lie within ``dxy`` [m] and ``dth`` [rad] of each other.
+
+    Examples
+    --------
+    >>> near([0.0, 0.0, 3.1], [0.1, 0.0, -3.1], dxy=0.2, dth=0.1)  # headings across +-pi
+    True
+    """
     return bool(distance(p, q) <= dxy and abs(float(wrap_angle(float(p[2]) - float(q[2])))) <= dth)

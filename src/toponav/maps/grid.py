@@ -36,6 +36,24 @@ class GridGeometry:
         ``(x, y, yaw)`` of the lower-left corner of cell ``[0, 0]`` in the map frame.
     shape
         ``(rows, cols)``.
+
+    Examples
+    --------
+    A 5 cm grid of 20 x 40 cells whose lower-left corner sits at ``(1, 2)``:
+
+    >>> geo = GridGeometry(0.05, (1.0, 2.0, 0.0), (20, 40))
+    >>> geo.world_to_cell([1.07, 2.51])  # (row, col)
+    array([10,  1])
+    >>> geo.cell_to_world([10, 1]).round(3)  # the cell's centre
+    array([1.075, 2.525])
+    >>> bool(geo.contains_world([3.5, 2.0])), geo.bounds()
+    (False, (1.0, 3.0, 2.0, 3.0))
+
+    A rotated origin turns the whole grid about its corner:
+
+    >>> turned = GridGeometry(1.0, (0.0, 0.0, 1.5707963267948966), (2, 3))
+    >>> turned.cell_to_world([0, 2]).round(6)  # 2.5 m along the grid's x, which is the map's y
+    array([-0.5,  2.5])
     """
 
     resolution: float
@@ -173,7 +191,19 @@ class OccupancyGrid:
         origin=(0.0, 0.0, 0.0),
         unknown: np.ndarray | None = None,
     ) -> OccupancyGrid:
-        """Build a grid from boolean masks ``[row, col]`` (row 0 at the origin)."""
+        """Build a grid from boolean masks ``[row, col]`` (row 0 at the origin).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> occ = np.zeros((3, 4), dtype=bool); occ[:, 0] = True
+        >>> unk = np.zeros((3, 4), dtype=bool); unk[:, 3] = True
+        >>> grid = OccupancyGrid.from_masks(occ, 0.5, unknown=unk)
+        >>> grid.data[0]
+        array([100,   0,   0,  -1], dtype=int8)
+        >>> grid.is_free([[0.75, 0.25], [1.75, 0.25], [9.0, 9.0]])  # free, unknown, off the grid
+        array([ True, False, False])
+        """
         occ = np.asarray(occupied, dtype=bool)
         data = np.zeros(occ.shape, dtype=np.int8)
         if unknown is not None:
