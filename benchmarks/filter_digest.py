@@ -107,8 +107,8 @@ def main() -> None:
                 rows.append((f"mcl {model} track {tag}", run_mcl(grid, data, cfg, start)))
                 cfg = MCLConfig(particles=800, sensor_model=model, floor=True)
                 rows.append((f"mcl {model} global {tag}", run_mcl(grid, data, cfg, start, True)))
-            for name, cfg in (("plain", ScaleMCLConfig(particles=600)),
-                              ("jumps", ScaleMCLConfig(particles=600, scale_jump_rate=0.2, scale_reversion=0.1))):  # fmt: skip
+            jumps = ScaleMCLConfig(particles=600, scale_jump_rate=0.2, scale_reversion=0.1)
+            for name, cfg in (("plain", ScaleMCLConfig(particles=600)), ("jumps", jumps)):
                 rows.append((f"scale {name} {tag}", run_scale(grid, data, cfg, start)))
             sm = ScanMatcher(grid)
             pts = data[5][1].points_base()
@@ -120,8 +120,9 @@ def main() -> None:
     # Readings exactly at range_min (the sensor clipped them there).
     grid = world()
     data = drive(grid, at_min=True)
-    rows.append(("mcl likelihood_field track range_min readings", run_mcl(grid, data, MCLConfig(particles=800), data[0][2])))
-    rows.append(("scale plain range_min readings", run_scale(grid, data, ScaleMCLConfig(particles=600), data[0][2])))
+    start = data[0][2]
+    rows.append(("mcl likelihood_field track range_min readings", run_mcl(grid, data, MCLConfig(particles=800), start)))
+    rows.append(("scale plain range_min readings", run_scale(grid, data, ScaleMCLConfig(particles=600), start)))
     for name, d in rows:
         print(f"{d}  {name}")
     sys.stdout.flush()

@@ -161,6 +161,31 @@ def likelihood_table(
     return FieldTable(np.ascontiguousarray(flat), field.geometry)
 
 
+class LikelihoodTables:
+    """:func:`likelihood_table` per scan ``range_max``, built on first use and kept.
+
+    Parameters
+    ----------
+    field
+        Clipped obstacle distances of the map.
+    z_hit, z_rand, sigma_hit, form, dtype
+        As in :func:`likelihood_table`.
+    """
+
+    def __init__(self, field: LikelihoodField, *, z_hit: float, z_rand: float, sigma_hit: float,
+                 form: str = "log", dtype=np.float64) -> None:  # fmt: skip
+        self.field = field
+        self._args = {"z_hit": z_hit, "z_rand": z_rand, "sigma_hit": sigma_hit, "form": form, "dtype": dtype}
+        self._tables: dict[float, FieldTable] = {}
+
+    def get(self, range_max: float) -> FieldTable:
+        """The table for scans of this ``range_max`` [m]."""
+        key = float(range_max)
+        if key not in self._tables:
+            self._tables[key] = likelihood_table(self.field, range_max=key, **self._args)
+        return self._tables[key]
+
+
 def grid_metric(metric, geometry: GridGeometry) -> np.ndarray:
     """``(K, 2, 2)`` matrices ``M`` of the map frame expressed on the grid's axes,
     ``rot(-yaw) M rot(yaw)`` (unchanged on a grid of yaw 0)."""

@@ -83,7 +83,7 @@ from toponav.core.se2 import relative, transform_points, wrap_angle
 from toponav.core.types import LaserScan, subsample_beams
 from toponav.localization._scale_mcl_kernels import scale_motion
 from toponav.localization.confidence import ConfidenceConfig
-from toponav.localization.field_scoring import FieldTable, likelihood_table, score_field
+from toponav.localization.field_scoring import FieldTable, LikelihoodTables, score_field
 from toponav.localization.motion import gaussian_poses
 from toponav.localization.particle_filter import ParticleFilter
 from toponav.maps.distance import LikelihoodField
@@ -573,7 +573,8 @@ class ScaleMeasurement:
         self.memory = memory
         self.field = LikelihoodField(grid, config.max_dist)
         self.raycaster = Raycaster(grid, grid.occupied)
-        self._tables: dict[float, FieldTable] = {}
+        c = config
+        self._tables = LikelihoodTables(self.field, z_hit=c.z_hit, z_rand=c.z_rand, sigma_hit=c.sigma_hit)
         # The sketch axes on the grid's own axes (the kernel's frame).
         g = float(grid.geometry.origin[2])
         self._gca, self._gsa = math.cos(self.direction - g), math.sin(self.direction - g)
@@ -581,13 +582,7 @@ class ScaleMeasurement:
 
     def table(self, range_max: float) -> FieldTable:
         """The float64 table of ``log pz`` per cell for one ``range_max`` [m]."""
-        key = float(range_max)
-        if key not in self._tables:
-            c = self.config
-            self._tables[key] = likelihood_table(
-                self.field, z_hit=c.z_hit, z_rand=c.z_rand, sigma_hit=c.sigma_hit, range_max=key, form="log"
-            )
-        return self._tables[key]
+        return self._tables.get(range_max)
 
     def metrics(self, particles: np.ndarray) -> np.ndarray:
         """``(N, 2, 2)`` each particle's metric ``M = R diag(a, b) R^T`` on the grid's axes."""

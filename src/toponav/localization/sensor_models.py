@@ -57,7 +57,7 @@ import numpy as np
 from toponav.core.errors import ConfigError
 from toponav.core.registry import Registry
 from toponav.core.types import LaserScan, subsample_beams
-from toponav.localization.field_scoring import PARALLEL_MIN_EVALS, FieldTable, likelihood_table, score_field
+from toponav.localization.field_scoring import PARALLEL_MIN_EVALS, FieldTable, LikelihoodTables, score_field
 from toponav.maps.distance import LikelihoodField
 
 if TYPE_CHECKING:
@@ -170,7 +170,9 @@ class LikelihoodFieldModel:
             )
         self.field = field
         self.config = config
-        self._tables: dict[float, FieldTable] = {}
+        self._tables = LikelihoodTables(
+            field, z_hit=config.z_hit, z_rand=config.z_rand, sigma_hit=config.sigma_hit, form="cube"
+        )
 
     @classmethod
     def from_mcl(cls, field: LikelihoodField, mcl: MCLConfig) -> LikelihoodFieldModel:
@@ -179,13 +181,7 @@ class LikelihoodFieldModel:
 
     def table(self, range_max: float) -> FieldTable:
         """The float32 table of ``pz**3`` per cell (and off the grid) for one ``range_max`` [m]."""
-        key = float(range_max)
-        if key not in self._tables:
-            c = self.config
-            self._tables[key] = likelihood_table(
-                self.field, z_hit=c.z_hit, z_rand=c.z_rand, sigma_hit=c.sigma_hit, range_max=key, form="cube"
-            )
-        return self._tables[key]
+        return self._tables.get(range_max)
 
     def endpoints(self, scan: LaserScan) -> np.ndarray:
         """Endpoints ``(M, 2)`` [m] in ``base_link`` of the beams the model uses."""
@@ -326,7 +322,9 @@ class ProductFieldModel:
             raise ConfigError(f"likelihood field max_dist {field.max_dist} != model max_dist {config.max_dist}")
         self.field = field
         self.config = config
-        self._tables: dict[float, FieldTable] = {}
+        self._tables = LikelihoodTables(
+            field, z_hit=config.z_hit, z_rand=config.z_rand, sigma_hit=config.sigma_hit, form="log", dtype=np.float32
+        )
         self.n_scored = 0
         self.n_gated = 0
 
@@ -344,14 +342,7 @@ class ProductFieldModel:
 
     def table(self, range_max: float) -> FieldTable:
         """The float32 table of ``log pz`` per cell (and off the grid) for one ``range_max`` [m]."""
-        key = float(range_max)
-        if key not in self._tables:
-            c = self.config
-            self._tables[key] = likelihood_table(
-                self.field, z_hit=c.z_hit, z_rand=c.z_rand, sigma_hit=c.sigma_hit, range_max=key, form="log",
-                dtype=np.float32,
-            )  # fmt: skip
-        return self._tables[key]
+        return self._tables.get(range_max)
 
     def endpoints(self, scan: LaserScan) -> np.ndarray:
         """End points ``(M, 2)`` [m] in ``base_link`` of the beams the model uses."""
