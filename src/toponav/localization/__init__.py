@@ -27,6 +27,7 @@ from toponav.localization.sensor_models import (
     ProductFieldConfig,
     ProductFieldModel,
     ScanModel,
+    ScanObservation,
     scan_endpoints_base,
     subsample_beams,
 )
@@ -41,6 +42,7 @@ __all__ = [
     "ScaleMotion",
     "ScanMeasurement",
     "ScanModel",
+    "ScanObservation",
     "SensorModel",
     "likelihood_table",
     "score_field",

@@ -51,7 +51,7 @@ from toponav.localization._mcl_kernels import cluster_stats, on_cells
 from toponav.localization.confidence import ConfidenceConfig, scan_fit
 from toponav.localization.motion import gaussian_poses, sample_motion_model_odometry
 from toponav.localization.particle_filter import ParticleFilter
-from toponav.localization.sensor_models import SENSOR_MODELS, LikelihoodFieldConfig, ScanModel
+from toponav.localization.sensor_models import SENSOR_MODELS, LikelihoodFieldConfig, ScanModel, ScanObservation
 from toponav.maps.distance import LikelihoodField
 from toponav.maps.grid import GridGeometry, OccupancyGrid
 
@@ -209,8 +209,9 @@ class ScanMeasurement:
     """A laser model from :data:`~toponav.localization.sensor_models.SENSOR_MODELS` as the
     :class:`~toponav.localization.particle_filter.SensorModel` of a pose filter.
 
-    ``observe(scan)`` is the model's end points (None when it has none);
-    ``weigh`` multiplies the weights by the model's scores. With
+    ``observe(scan)`` is a :class:`~toponav.localization.sensor_models.ScanObservation`
+    of the model's end points (None when it has none); ``weigh`` multiplies
+    the weights by the model's scores. With
     ``occupied`` (a ``(rows, cols)`` mask on ``geometry``) a particle standing
     on an occupied cell keeps only :data:`_IN_OBSTACLE_WEIGHT` of its score: a
     robot cannot stand inside a wall, and from there every end point lands on
@@ -221,15 +222,11 @@ class ScanMeasurement:
         self.model = model
         self._occupied = None if occupied is None else np.ascontiguousarray(occupied, dtype=bool)
         self._geometry = geometry
-        self.scan: LaserScan | None = None  # the scan of the last observation
 
-    def observe(self, scan: LaserScan) -> np.ndarray | None:
-        """``(M, 2)`` end points [m] in ``base_link`` the model weighs, or None when there are none."""
+    def observe(self, scan: LaserScan) -> ScanObservation | None:
+        """The scan with the end points the model weighs, or None when there are none."""
         ends = self.model.endpoints(scan)
-        if ends.shape[0] == 0:
-            return None
-        self.scan = scan
-        return ends
+        return ScanObservation(scan, ends) if ends.shape[0] else None
 
     def in_obstacle(self, particles: np.ndarray) -> np.ndarray:
         """``(N,)`` whether each pose stands on an occupied cell (False without a mask)."""
@@ -240,9 +237,9 @@ class ScanMeasurement:
         return on_cells(np.ascontiguousarray(particles, dtype=np.float64), self._occupied, ox, oy, oyaw,
                         1.0 / geo.resolution)  # fmt: skip
 
-    def weigh(self, particles: np.ndarray, weights: np.ndarray, endpoints_base: np.ndarray) -> np.ndarray:
+    def weigh(self, particles: np.ndarray, weights: np.ndarray, obs: ScanObservation) -> np.ndarray:
         """``weights * score`` ``(N,)``, the in-obstacle factor applied to the score."""
-        p = self.model.score(particles, self.scan, endpoints_base)
+        p = self.model.score(particles, obs.scan, obs.endpoints)
         if self._occupied is not None:
             inside = self.in_obstacle(particles)
             if inside.any():
@@ -441,9 +438,9 @@ class MonteCarloLocalizer(ParticleFilter):
         """
         return super().update(odom, scan)
 
-    def _after_weighing(self, endpoints_base: np.ndarray, total: float) -> None:
+    def _after_weighing(self, obs: ScanObservation, total: float) -> None:
         if self.config.recovery:
-            m = endpoints_base.shape[0]
+            m = obs.endpoints.shape[0]
             fit = (total - 1.0) / m  # weights summed to 1 before: weighted mean of (p - 1) / m
             self._fit_updates += 1
             k = self._fit_updates
@@ -454,7 +451,7 @@ class MonteCarloLocalizer(ParticleFilter):
             self._w_slow = self._ema_slow / (1.0 - (1.0 - a_s) ** k) if a_s > 0.0 else fit
             self._w_fast = self._ema_fast / (1.0 - (1.0 - a_f) ** k)
         if self.config.self_check:
-            self._judge(endpoints_base)
+            self._judge(obs.endpoints)
 
     def _in_obstacle(self, particles: np.ndarray) -> np.ndarray:
         return self.sensor.in_obstacle(particles)

@@ -86,6 +86,7 @@ from toponav.localization.confidence import ConfidenceConfig
 from toponav.localization.field_scoring import FieldTable, LikelihoodTables, score_field
 from toponav.localization.motion import gaussian_poses
 from toponav.localization.particle_filter import ParticleFilter
+from toponav.localization.sensor_models import ScanObservation
 from toponav.maps.distance import LikelihoodField
 from toponav.maps.grid import OccupancyGrid
 from toponav.maps.raycast import Raycaster
@@ -566,8 +567,9 @@ class ScaleMotion:
 class ScaleMeasurement:
     """Eq. 7 as a :class:`~toponav.localization.particle_filter.SensorModel` over ``(N, 5)`` particles.
 
-    ``observe(scan)`` keeps the scan's end points (``max_beams`` of them,
-    :meth:`~toponav.core.types.LaserScan.endpoints`); ``weigh`` adds the
+    ``observe(scan)`` keeps the scan and its end points (``max_beams`` of them,
+    :meth:`~toponav.core.types.LaserScan.endpoints`, a
+    :class:`~toponav.localization.sensor_models.ScanObservation`); ``weigh`` adds the
     tempered field term, takes a virtual scale measurement from the best
     particle so far (none when the scan fits there worse than
     ``virtual_min_fit``; stored in the shared :class:`ScaleMemory`) and adds the
@@ -586,7 +588,6 @@ class ScaleMeasurement:
         # The sketch axes on the grid's own axes (the kernel's frame).
         g = float(grid.geometry.origin[2])
         self._gca, self._gsa = math.cos(self.direction - g), math.sin(self.direction - g)
-        self.scan: LaserScan | None = None
 
     def table(self, range_max: float) -> FieldTable:
         """The float64 table of ``log pz`` per cell for one ``range_max`` [m]."""
@@ -637,18 +638,15 @@ class ScaleMeasurement:
         d = self.field.distance_at(pts)
         return float(np.count_nonzero(d <= self.config.confidence.fit_tolerance) / max(len(d), 1))
 
-    def observe(self, scan: LaserScan) -> np.ndarray | None:
-        """``(M, 2)`` end points [true m] in ``base_link``, or None when the scan has none."""
+    def observe(self, scan: LaserScan) -> ScanObservation | None:
+        """The scan with its end points [true m] in ``base_link``, or None when it has none."""
         ends = scan.endpoints(self.config.max_beams)
-        if ends.shape[0] == 0:
-            return None
-        self.scan = scan
-        return ends
+        return ScanObservation(scan, ends) if ends.shape[0] else None
 
-    def weigh(self, particles: np.ndarray, weights: np.ndarray, endpoints_base: np.ndarray) -> np.ndarray:
+    def weigh(self, particles: np.ndarray, weights: np.ndarray, obs: ScanObservation) -> np.ndarray:
         """``exp(log w + T L - Laplace - max)`` ``(N,)`` (module docstring, eq. 7)."""
         cfg = self.config
-        scan = self.scan
+        scan, endpoints_base = obs.scan, obs.endpoints
         logw = np.log(weights) + cfg.temperature * self.field_loglik(particles, scan, endpoints_base)
         best = particles[int(np.argmax(logw))]
         if cfg.virtual_min_fit > 0.0 and self.fit(endpoints_base, best) < cfg.virtual_min_fit:
@@ -850,8 +848,8 @@ class ScaleMCL(ParticleFilter):
         """``(N,)`` summed (untempered) field log-likelihood of ``(N, 5)`` particles for ``scan``."""
         return self.sensor.field_loglik(particles, scan, endpoints_base)
 
-    def _after_weighing(self, endpoints_base: np.ndarray, total: float) -> None:
-        self._judge(endpoints_base)
+    def _after_weighing(self, obs: ScanObservation, total: float) -> None:
+        self._judge(obs.endpoints)
 
     def _fit(self, endpoints_base: np.ndarray, state: np.ndarray) -> float:
         """Share of the endpoints that, scaled at ``state`` ``(x, y, theta, a, b)``, lie near the drawing."""

@@ -71,11 +71,21 @@ __all__ = [
     "ProductFieldConfig",
     "ProductFieldModel",
     "ScanModel",
+    "ScanObservation",
     "scan_endpoints_base",
     "subsample_beams",
 ]
 
 SENSOR_MODELS: Registry = Registry("sensor model")
+
+
+@dataclass(frozen=True)
+class ScanObservation:
+    """What a laser filter's sensor model keeps of a scan (its ``observe``): the scan and the end
+    points ``(M, 2)`` [m] in ``base_link`` it weighs (``M >= 1``)."""
+
+    scan: LaserScan
+    endpoints: np.ndarray
 
 
 @runtime_checkable
