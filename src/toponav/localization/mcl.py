@@ -453,9 +453,6 @@ class MonteCarloLocalizer(ParticleFilter):
         if self.config.self_check:
             self._judge(obs.endpoints)
 
-    def _in_obstacle(self, particles: np.ndarray) -> np.ndarray:
-        return self.sensor.in_obstacle(particles)
-
     def _judge(self, endpoints_base: np.ndarray) -> None:
         # The posterior's dominant cluster (cached for estimate() until the next update).
         c = self._get_cluster()
