@@ -23,16 +23,27 @@ scan matchers (:class:`~toponav.localization.  ``"gain"``   identity
 scan_match.ScanMatcher`, global matcher)
 ============================================  ===========  =========================
 
-**The unknown-cell rule.** A cell reads its own clipped distance to the
-nearest occupied cell, whatever it is itself (free or unknown): the field's
-obstacles are the occupied cells only (:class:`~toponav.maps.distance.LikelihoodField`),
-as in AMCL, so the table is a smooth function of the distance to the nearest
-mapped wall everywhere, and a beam that overshoots a wall into the unmapped
-space behind it (a SLAM map's unobserved side, outside a sketch's outline)
-still reads as near that wall. An end point off the grid reads the value of
-a cell ``max_dist`` from any obstacle. (The filters' *self-checks* judge a
-scan's fit with unknown space counted as explained, a different question,
-see :mod:`~toponav.localization.confidence`.)
+**The unknown-cell rule.** What an unknown cell means depends on the map, and
+the table is told which (``unknown``):
+
+- ``"distance"`` (the default; AMCL's rule, for maps built from sensor data):
+  unknown is space the sensor did not observe. A cell reads its own clipped
+  distance to the nearest occupied cell, whatever it is itself (the field's
+  obstacles are the occupied cells only,
+  :class:`~toponav.maps.distance.LikelihoodField`), so a beam that overshoots
+  a wall into the unobserved side behind it still reads as near that wall;
+  an end point off the grid reads the value of a cell ``max_dist`` from any
+  obstacle.
+- ``"random"`` (Thrun et al., section 6.4, for drawings): unknown is outside
+  what was drawn (a sketch's surroundings, a solid block), where no beam can
+  end, so an end point there, or off the grid, reads the random term alone,
+  ``z_rand / range_max``: it explains nothing. Used by
+  :class:`~toponav.localization.scale_mcl.ScaleMCL`: on the sketch benchmark
+  the ``"distance"`` rule let the scales drift (office-loop sketch A, first
+  trial: 300 s against 83 s to the goals, the scale along x held 30 % high).
+
+(The filters' *self-checks* judge a scan's fit with unknown space counted as
+explained, a different question, see :mod:`~toponav.localization.confidence`.)
 """
 
 from __future__ import annotations
@@ -56,6 +67,7 @@ PARALLEL_MIN_EVALS = 500_000
 IDENTITY = np.eye(2).reshape(1, 2, 2)
 
 FORMS = ("cube", "log", "gain")
+UNKNOWN_RULES = ("distance", "random")
 
 
 @dataclass(frozen=True)
@@ -92,6 +104,8 @@ def likelihood_table(
     range_max: float = 1.0,
     form: str = "log",
     dtype=np.float64,
+    unknown: str = "distance",
+    unknown_mask: np.ndarray | None = None,
 ) -> FieldTable:
     """The per-cell table of the likelihood-field model on ``field`` (module docstring).
 
@@ -111,6 +125,11 @@ def likelihood_table(
         gained over an unexplained point (0 for a point far from every wall).
     dtype
         Storage type of the table (``"cube"`` is always float32).
+    unknown
+        ``"distance"`` or ``"random"``: what an unknown cell (and a point off
+        the grid) reads (module docstring).
+    unknown_mask
+        ``(rows, cols)`` the map's unknown cells; needed with ``"random"``.
 
     Returns
     -------
@@ -139,6 +158,13 @@ def likelihood_table(
         raise ConfigError(f"scan range_max must be a positive number, got {range_max!r}")
     if form != "cube" and not z_rand > 0.0:
         raise ConfigError(f"a log table needs z_rand > 0, got {z_rand!r}")
+    if unknown not in UNKNOWN_RULES:
+        raise ConfigError(f"unknown must be one of {', '.join(UNKNOWN_RULES)}, got {unknown!r}")
+    if unknown == "random":
+        if unknown_mask is None or np.shape(unknown_mask) != field.geometry.shape:
+            raise ConfigError(f"the 'random' unknown rule needs the {field.geometry.shape} mask of unknown cells")
+        if form != "log":
+            raise ConfigError(f"the 'random' unknown rule is implemented for the log form, got {form!r}")
     rand = z_rand / range_max
     max_dist = field.max_dist
     if form == "cube":
@@ -153,6 +179,9 @@ def likelihood_table(
         d = field.dist.astype(np.float64)
         cells = np.log(z_hit * np.exp(d * d * k) + rand)
         off = math.log(z_hit * math.exp(max_dist**2 * k) + rand)
+        if unknown == "random":
+            cells[np.asarray(unknown_mask, dtype=bool)] = math.log(rand)
+            off = math.log(rand)
         if form == "gain":
             base = math.log(rand)
             cells = cells - base
@@ -168,14 +197,16 @@ class LikelihoodTables:
     ----------
     field
         Clipped obstacle distances of the map.
-    z_hit, z_rand, sigma_hit, form, dtype
+    z_hit, z_rand, sigma_hit, form, dtype, unknown, unknown_mask
         As in :func:`likelihood_table`.
     """
 
     def __init__(self, field: LikelihoodField, *, z_hit: float, z_rand: float, sigma_hit: float,
-                 form: str = "log", dtype=np.float64) -> None:  # fmt: skip
+                 form: str = "log", dtype=np.float64, unknown: str = "distance",
+                 unknown_mask: np.ndarray | None = None) -> None:  # fmt: skip
         self.field = field
-        self._args = {"z_hit": z_hit, "z_rand": z_rand, "sigma_hit": sigma_hit, "form": form, "dtype": dtype}
+        self._args = {"z_hit": z_hit, "z_rand": z_rand, "sigma_hit": sigma_hit, "form": form, "dtype": dtype,
+                      "unknown": unknown, "unknown_mask": unknown_mask}  # fmt: skip
         self._tables: dict[float, FieldTable] = {}
 
     def get(self, range_max: float) -> FieldTable:

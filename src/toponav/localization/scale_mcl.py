@@ -584,7 +584,9 @@ class ScaleMeasurement:
         self.field = LikelihoodField(grid, config.max_dist)
         self.raycaster = Raycaster(grid, grid.occupied)
         c = config
-        self._tables = LikelihoodTables(self.field, z_hit=c.z_hit, z_rand=c.z_rand, sigma_hit=c.sigma_hit)
+        # A sketch's unknown cells are outside the drawing: no beam ends there (field_scoring).
+        self._tables = LikelihoodTables(self.field, z_hit=c.z_hit, z_rand=c.z_rand, sigma_hit=c.sigma_hit,
+                                        unknown="random", unknown_mask=grid.unknown)  # fmt: skip
         # The sketch axes on the grid's own axes (the kernel's frame).
         g = float(grid.geometry.origin[2])
         self._gca, self._gsa = math.cos(self.direction - g), math.sin(self.direction - g)
