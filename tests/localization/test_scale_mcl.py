@@ -136,13 +136,15 @@ def test_field_kernel_matches_a_reference_on_a_rotated_grid_with_unknown_cells()
         z = scale_scan(ends, p[:3], p[3], p[4], -0.7)
         rc = grid.geometry.world_to_cell(z)
         inside = grid.geometry.contains(rc)
-        # Off the grid: as a cell max_dist away; an unknown cell reads its own distance (field_scoring).
+        # Off the grid and on an unknown cell (outside the drawing): the random term alone (field_scoring).
         d = np.full(len(z), cfg.max_dist)
         d[inside] = dist[rc[inside, 0], rc[inside, 1]]
         lp = np.log(cfg.z_hit * np.exp(-(d**2) / (2 * cfg.sigma_hit**2)) + rand)
+        lp[~inside] = math.log(rand)
+        lp[inside] = np.where(grid.unknown[rc[inside, 0], rc[inside, 1]], math.log(rand), lp[inside])
         assert got[i] == pytest.approx(lp.sum(), abs=1e-9)
     assert np.ptp(got) > 1.0  # the particles differ
-    # Some end points fell on unknown cells near a wall and read better than the random term there.
+    # Some end points fell on unknown cells near a wall (where they read the random term).
     z = np.concatenate([scale_scan(ends, p[:3], p[3], p[4], -0.7) for p in parts])
     rc = grid.geometry.world_to_cell(z)
     rc = rc[grid.geometry.contains(rc)]

@@ -143,3 +143,22 @@ def test_table_validation():
         likelihood_table(field, z_hit=0.5, z_rand=0.5, sigma_hit=0.2, range_max=0.0)
     with pytest.raises(ConfigError, match="z_rand > 0"):
         likelihood_table(field, z_hit=0.5, z_rand=0.0, sigma_hit=0.2)
+
+
+def test_the_random_rule_for_drawings():
+    grid = _grid_with_unknown()
+    field = LikelihoodField(grid, 1.0)
+    kw = {"z_hit": 0.8, "z_rand": 0.2, "sigma_hit": 0.2, "range_max": 10.0}
+    plain = likelihood_table(field, **kw)
+    drawn = likelihood_table(field, **kw, unknown="random", unknown_mask=grid.unknown)
+    rand = math.log(0.2 / 10.0)
+    # Unknown cells and the grid's edge read the random term alone; known cells are as before.
+    assert np.all(drawn.cells()[grid.unknown] == rand) and drawn.off_grid == rand
+    np.testing.assert_array_equal(drawn.cells()[~grid.unknown], plain.cells()[~grid.unknown])
+    assert np.all(plain.cells()[grid.unknown] >= rand) and np.any(plain.cells()[grid.unknown] > rand + 1.0)
+    with pytest.raises(ConfigError, match="mask"):
+        likelihood_table(field, **kw, unknown="random")
+    with pytest.raises(ConfigError, match="log form"):
+        likelihood_table(field, **kw, form="cube", unknown="random", unknown_mask=grid.unknown)
+    with pytest.raises(ConfigError, match="unknown must be"):
+        likelihood_table(field, **kw, unknown="maybe")
