@@ -17,11 +17,12 @@ def _scan(r, T=(0.0, 0.0, 0.0), rmin=0.1, rmax=10.0):
     return LaserScan(r, np.linspace(-1.0, 1.0, r.size), rmin, rmax, np.asarray(T, dtype=np.float64))
 
 
-def test_a_return_is_finite_and_in_range_min_inclusive_range_max_exclusive():
-    s = _scan([0.1, 0.0999, np.nan, np.inf, 10.0, 9.999, 5.0])
-    np.testing.assert_array_equal(s.valid(), [True, False, False, False, False, True, True])
+def test_a_return_is_finite_and_strictly_between_the_range_limits():
+    # A reading clamped at range_min says only that something was nearer: not a return.
+    s = _scan([0.1, 0.0999, np.nan, np.inf, 10.0, 9.999, 5.0, 0.1001])
+    np.testing.assert_array_equal(s.valid(), [False, False, False, False, False, True, True, True])
     assert s.endpoints().shape == (3, 2)
-    np.testing.assert_allclose(np.hypot(*s.endpoints().T), [0.1, 9.999, 5.0])
+    np.testing.assert_allclose(np.hypot(*s.endpoints().T), [9.999, 5.0, 0.1001])
 
 
 def test_end_points_are_in_base_link():
@@ -63,7 +64,7 @@ def test_end_points_are_returns_and_at_most_max_beams(ranges, max_beams, among):
     n_ret = int(s.valid().sum())
     assert e.shape[0] <= min(max_beams, n_ret)
     d = np.hypot(e[:, 0], e[:, 1])
-    assert np.all((d >= 0.1 - 1e-12) & (d < 10.0))
+    assert np.all((d > 0.1 - 1e-12) & (d < 10.0))
     if among == "returns":
         assert e.shape[0] == min(max_beams, n_ret)
     else:

@@ -265,21 +265,22 @@ class LaserScan:
 
     Notes
     -----
-    A beam is a *return* when its range is finite and ``range_min <= r <
-    range_max`` (:meth:`valid`): ``sensor_msgs/LaserScan`` discards readings
-    below ``range_min``, and a reading of ``range_max`` or more is no return.
-    Every method turns a scan into end points through :meth:`endpoints`, so
-    they all agree on which beams count.
+    A beam is a *return* when its range is finite and ``range_min < r <
+    range_max`` (:meth:`valid`, Nav2 AMCL's rule): a reading of ``range_max``
+    or more is no return, and one at or below ``range_min`` says only that
+    something was nearer than the sensor measures (the simulator, like many
+    drivers, clamps such readings to ``range_min``), so it has no usable
+    range. Every method turns a scan into end points through
+    :meth:`endpoints`, so they all agree on which beams count.
 
     Examples
     --------
     >>> import numpy as np
     >>> scan = LaserScan(np.array([1.0, np.nan, 0.05, 4.0]), np.array([0.0, 0.5, 1.0, 1.5]), 0.05, 4.0)
-    >>> scan.valid()
-    array([ True, False,  True, False])
-    >>> scan.endpoints().round(3)
-    array([[1.   , 0.   ],
-           [0.027, 0.042]])
+    >>> scan.valid()  # NaN, clamped at range_min, no return
+    array([ True, False, False, False])
+    >>> scan.endpoints()
+    array([[1., 0.]])
     """
 
     ranges: np.ndarray
@@ -289,9 +290,9 @@ class LaserScan:
     T_base_laser: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     def valid(self) -> np.ndarray:
-        """Mask ``(N,)`` of beams with a real return (finite, ``range_min <= r < range_max``)."""
+        """Mask ``(N,)`` of beams with a real return (finite, ``range_min < r < range_max``)."""
         r = self.ranges
-        return np.isfinite(r) & (r >= self.range_min) & (r < self.range_max)
+        return np.isfinite(r) & (r > self.range_min) & (r < self.range_max)
 
     def points_laser(self, only_valid: bool = True) -> np.ndarray:
         """Beam endpoints ``(M, 2)`` [m] in the laser frame."""
@@ -351,7 +352,7 @@ class LaserScan:
             raise ValueError(f"scan ranges {r.shape} and angles {a.shape} must be equal (N,) arrays")
         if among not in ("beams", "returns"):
             raise ConfigError(f"among must be 'beams' or 'returns', got {among!r}")
-        ok = np.isfinite(r) & (r >= self.range_min) & (r < self.range_max)
+        ok = np.isfinite(r) & (r > self.range_min) & (r < self.range_max)
         if max_range is not None:
             ok &= r <= max_range
         if among == "beams":
