@@ -4,10 +4,12 @@
 
     toponav bench perf [--quick] [--only raycast,mcl,...] [--json OUT] [--markdown OUT.md]
     toponav bench sketch [--worlds office-loop,willow-garage] [--trials 10] [--quick] [--out DIR] [--json OUT]
+                         [--executor local|ray[:ADDRESS]]
     toponav bench floorplan [--worlds hospital-section,...] [--trials 10] [--quick] [--workers N] [--out DIR]
-                            [--json OUT] [--data ../shared/data]
+                            [--json OUT] [--data ../shared/data] [--executor local|ray[:ADDRESS]]
     toponav bench realmaps [--methods metric,topometric,sketch] [--maps willow-garage,...] [--trials 3] [--quick]
                            [--workers K] [--out DIR] [--json OUT] [--data ../shared/data]
+                           [--executor local|ray[:ADDRESS]]
 
 Peers come from the ``bench`` extra (``pip install -e ".[bench]"``, see
 docs/performance.md); a missing one leaves its rows marked "peer not
@@ -28,6 +30,9 @@ from rich.markup import escape
 from rich.table import Table
 
 from toponav.cli.outputs import check_output_dir, check_output_file, check_seed
+from toponav.cli.sweep_cmd import EXECUTOR_HELP
+from toponav.core.errors import ConfigError
+from toponav.eval.executors import parse_executor
 
 bench_app = typer.Typer(
     help="Benchmarks: toponav's hot paths beside the libraries a user would otherwise pick.", no_args_is_help=True
@@ -96,7 +101,8 @@ def perf(
     ] = False,
     tiny: Annotated[bool, typer.Option("--tiny", hidden=True, help="Toy sizes: only checks that it all runs.")] = False,
     only: Annotated[
-        str | None, typer.Option("--only", help="Comma-separated benchmarks: raycast,mcl,field,route,grid,sim,demo.")
+        str | None,
+        typer.Option("--only", help="Comma-separated benchmarks: raycast,mcl,field,route,grid,sim,teach,demo."),
     ] = None,
     json_out: Annotated[Path | None, typer.Option("--json", help="Write the results here (JSON).")] = None,
     markdown: Annotated[
@@ -157,21 +163,36 @@ def sketch(
     ] = Path("../shared/data"),
     worlds: Annotated[str | None, typer.Option(help="Comma-separated worlds (office-loop, willow-garage).")] = None,
     trials: Annotated[int, typer.Option(help="Trials per path, sketch and method.")] = 10,
-    quick: Annotated[bool, typer.Option("--quick", help="2 trials of the first 2 paths: a smoke run.")] = False,
-    methods: Annotated[str, typer.Option(help="Comma-separated methods: sketch,metric.")] = "sketch,metric",
+    paths: Annotated[int | None, typer.Option(help="Only the first N paths of each world's route.")] = None,
+    quick: Annotated[
+        bool,
+        typer.Option(
+            "--quick",
+            help="1 trial of the first path on office-loop, method sketch (unless --worlds / --methods): a smoke run.",
+        ),
+    ] = False,
+    methods: Annotated[
+        str | None, typer.Option(help="Comma-separated methods: sketch,metric [default: both; sketch with --quick].")
+    ] = None,
     workers: Annotated[int | None, typer.Option(help="Worker processes (default: all cores).")] = None,
+    executor: Annotated[str, typer.Option("--executor", help=EXECUTOR_HELP)] = "local",
     json_out: Annotated[Path | None, typer.Option("--json", help="Also write the results JSON here.")] = None,
 ) -> None:
     """The sketch paper's experiment: 4 sketches x sequential paths x trials, `sketch` beside `metric`."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from toponav.eval.sketch_bench import SKETCHES, bench_worlds, run_sketch_bench
+    from toponav.eval.sketch_bench import QUICK_WORLD, SKETCHES, bench_worlds, run_sketch_bench
 
     check_output_dir(out, "--out")
     check_output_file(json_out, "--json")
+    ex = parse_executor(executor, workers)
     names = [w.strip() for w in worlds.split(",") if w.strip()] if worlds else None
-    meths = [m.strip() for m in methods.split(",") if m.strip()]
-    n_trials, n_paths = (2, 2) if quick else (trials, None)
+    meths = [m.strip() for m in (methods or ("sketch" if quick else "sketch,metric")).split(",") if m.strip()]
+    if paths is not None and paths < 1:
+        raise ConfigError(f"--paths: expected >= 1, got {paths}")
+    n_trials, n_paths = (1, 1) if quick else (trials, paths)
+    if quick and names is None:
+        names = [QUICK_WORLD]
     avail, _ = bench_worlds(data, out)
     chosen = [w for w in avail if names is None or w.name in names]
     total = sum(len(w.route[:-1][: n_paths or None]) for w in chosen) * len(SKETCHES) * len(meths) * n_trials
@@ -190,7 +211,7 @@ def sketch(
 
         doc = run_sketch_bench(
             out, data_dir=data, worlds=names, methods=meths, trials=n_trials, paths=n_paths, workers=workers,
-            progress=done,
+            executor=ex, progress=done,
         )  # fmt: skip
     for w, per_method in doc["summary"].items():
         for m in sorted(per_method, key=lambda m: (m != "sketch", m)):
@@ -265,11 +286,22 @@ def floorplan(
     ] = None,
     trials: Annotated[int, typer.Option("--trials", help="Trials per route and method.")] = 10,
     quick: Annotated[
-        bool, typer.Option("--quick", help="Smoke size: 1 trial of the first route's first 2 legs per world.")
+        bool,
+        typer.Option(
+            "--quick",
+            help="Smoke size: 1 trial of the first 2 legs of office-loop's first route, method topometric "
+            "(unless --worlds / --methods).",
+        ),
     ] = False,
-    methods: Annotated[str, typer.Option("--methods", help="Comma-separated methods.")] = "topometric,metric",
+    methods: Annotated[
+        str | None,
+        typer.Option(
+            "--methods", help="Comma-separated methods [default: topometric,metric; topometric with --quick]."
+        ),
+    ] = None,
     people: Annotated[int | None, typer.Option("--people", help="People per world (default: the world's own).")] = None,
     workers: Annotated[int | None, typer.Option("--workers", help="Worker processes (default: all cores).")] = None,
+    executor: Annotated[str, typer.Option("--executor", help=EXECUTOR_HELP)] = "local",
     seed: Annotated[int, typer.Option("--seed", help="Seed of the worlds' perturbations.")] = 0,
     success_radius: Annotated[
         float, typer.Option("--success-radius", help="Goal radius [m] in the world frame.")
@@ -280,12 +312,23 @@ def floorplan(
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from toponav.core.fileio import atomic_write_text
-    from toponav.eval.floorplan_bench import DEFAULT_WORLDS, WORLDS, BenchConfig, run_bench, write_figures
+    from toponav.eval.floorplan_bench import (
+        DEFAULT_WORLDS,
+        QUICK_WORLD,
+        WORLDS,
+        BenchConfig,
+        run_bench,
+        write_figures,
+    )
 
     check_seed(seed)
     check_output_dir(out, "--out")
     check_output_file(json_out, "--json")
     names = tuple(w.strip() for w in worlds.split(",") if w.strip()) if worlds else DEFAULT_WORLDS
+    if quick and not worlds:
+        names = (QUICK_WORLD,)
+    if methods is None:
+        methods = "topometric" if quick else "topometric,metric"
     routes = None
     if quick:
         routes = {w: dict(list(WORLDS[w].routes.items())[:1]) for w in names if w in WORLDS}
@@ -296,6 +339,7 @@ def floorplan(
         routes=routes,
         max_legs=2 if quick else None,
         workers=workers,
+        executor=parse_executor(executor, workers),
         seed=seed,
         data_dir=data,
         people=people,
@@ -384,9 +428,10 @@ def realmaps(
     ] = "good,fair,poor",
     quick: Annotated[
         bool,
-        typer.Option("--quick", help="Smoke size: 4 small maps, 2 tours of 3 goals (unless --maps/--trials/--goals)."),
+        typer.Option("--quick", help="Smoke size: 3 small maps, 2 tours of 2 goals (unless --maps/--trials/--goals)."),
     ] = False,
     workers: Annotated[int | None, typer.Option("--workers", help="Worker processes (default: all cores).")] = None,
+    executor: Annotated[str, typer.Option("--executor", help=EXECUTOR_HELP)] = "local",
     out: Annotated[Path, typer.Option("--out", help="Folder for maps, scenarios, figures, JSON and Markdown.")] = Path(
         "toponav-bench-realmaps"
     ),
@@ -418,6 +463,7 @@ def realmaps(
         data_dir=data,
         figures=figures,
         people=people,
+        executor=parse_executor(executor, workers),
     )
     chosen, notes = rm.resolve_maps(cfg)  # bad input fails here, before any work
     if list_maps:

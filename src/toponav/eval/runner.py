@@ -3,7 +3,8 @@
 Every trial is independent and seeded: the simulator and the navigator get
 their own random streams from the trial's seed, so the same scenario and seed
 give the same records bit for bit, in any worker process, in any order.
-Trials run in parallel worker processes.
+Trials run in parallel worker processes, or on a Ray cluster
+(:mod:`toponav.eval.executors`).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import numpy as np
 from toponav.core.rng import spawn_rngs
 from toponav.core.se2 import distance
 from toponav.core.types import NavState
-from toponav.eval.metrics import summarize
+from toponav.eval.metrics import summarize, teach_figures
 from toponav.eval.scenario import Scenario
 from toponav.localization.log_relocalize import found_index
 from toponav.navigation import make_navigator
@@ -44,12 +45,13 @@ class Snapshot:
 class TrialResult:
     """One trial: its task records and what the plots need.
 
-    ``truth`` is ``(K, 3)`` ``T_world_base`` per step; ``estimate`` is ``(K, 3)``
-    ``T_map_base`` (NaN where the navigator had none); ``task_index`` ``(K,)``
+    ``truth`` is ``(K, 3)`` ``T_world_base`` per step, the pose each step's observation was
+    taken at; ``estimate`` is ``(K, 3)`` ``T_map_base``, the navigator's estimate of that same
+    pose after the step (NaN where the navigator had none); ``task_index`` ``(K,)``
     tells which task each step belonged to; ``traces`` holds the navigator's
     per-step scalars (:meth:`~toponav.navigation.base.Navigator.trace`), ``(K,)`` each;
-    ``people`` is ``(K, N, 2)``, the positions [m] of the scenario's N people per
-    step (``(0, 0, 2)`` without people).
+    ``people`` is ``(K, N, 2)``, the positions [m] of the scenario's N people at each
+    step's observation (``(0, 0, 2)`` without people).
     """
 
     seed: int
@@ -110,7 +112,8 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
     """
     world = world if world is not None else World(scenario.world)
     sim_rng, nav_rng = spawn_rngs(seed, 2)
-    sim = Simulator(world, scenario.robot, scenario.start_world, sim_rng, dt=scenario.dt, people=scenario.people)
+    sim = Simulator(world, scenario.robot, scenario.start_world, sim_rng, dt=scenario.dt, people=scenario.people,
+                    image_every=scenario.image_every, camera_blackout=scenario.camera_blackout)  # fmt: skip
     nav = make_navigator(scenario.method, scenario.robot, scenario.params, nav_rng)
 
     truth: list[np.ndarray] = []
@@ -138,6 +141,7 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
         else:
             nav.set_goal(goal)
         t0 = sim.t
+        k_task = len(truth)
         start_xy = sim.truth[:2].copy()
         travelled0 = sim.distance_travelled
         coll0 = sim.collision_count
@@ -151,8 +155,11 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
             obs = sim.observe()
             cmd = nav.step(obs)
             e = nav.estimate()
+            # The estimate is of the pose the observation was taken at: pair it with that truth,
+            # before the command moves the robot on.
+            pose, t_obs = sim.truth.copy(), sim.t
             sim.step(cmd)
-            truth.append(sim.truth.copy())
+            truth.append(pose)
             est.append(nan3 if e is None else np.asarray(e, dtype=np.float64))
             tr = nav.trace()
             for key in sorted(tr.keys() - traces.keys()):
@@ -160,17 +167,17 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
             for key, values in traces.items():
                 values.append(float(tr.get(key, np.nan)))
             task_of_step.append(ti)
-            step_t.append(sim.t)
+            step_t.append(t_obs)
             step_lost.append(nav.status.state is NavState.LOST)
             step_coll.append(sim.collision_count > coll_seen)
             coll_seen = sim.collision_count
-            step_err.append(float(distance(e, sim.truth)) if scenario.same_frame and e is not None else np.nan)
+            step_err.append(float(distance(e, pose)) if scenario.same_frame and e is not None else np.nan)
             if scenario.same_frame and e is not None:
-                loc_err.append(float(distance(e, sim.truth)))
+                loc_err.append(float(distance(e, pose)))
             if k in snap_at:
                 parts = nav.telemetry().get("particles")
                 if parts is not None:
-                    snapshots.append(Snapshot(sim.t, _subsample(parts, seed * 1000 + len(snapshots))))
+                    snapshots.append(Snapshot(t_obs, _subsample(parts, seed * 1000 + len(snapshots))))
             if sim.collision_count > coll0:
                 reason = "collision"
                 break
@@ -204,6 +211,9 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
         if loc_err:
             rec["localization_error_mean_m"] = float(np.mean(loc_err))
             rec["localization_error_max_m"] = float(np.max(loc_err))
+        if scenario.teach_runs:
+            rec["teach"] = teach_figures(scenario.teach_runs, np.array(truth[k_task:]), {
+                k: np.array(v[k_task:]) for k, v in traces.items()})  # fmt: skip
         figs = nav.figures()
         if figs:
             rec["method"] = {k: float(v) for k, v in sorted(figs.items())}
@@ -230,7 +240,7 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
         task_index=np.array(task_of_step, dtype=np.int32),
         snapshots=snapshots,
         collisions=list(sim.collisions),
-        people=sim.people_trajectory[1:] if sim.crowd is not None else np.zeros((0, 0, 2)),
+        people=sim.people_trajectory[:-1] if sim.crowd is not None else np.zeros((0, 0, 2)),
         traces={k: np.array(v, dtype=np.float64) for k, v in traces.items()},
         kidnap=kidnap,
     )
@@ -310,7 +320,8 @@ def warm_up(scenario: Scenario) -> None:
     """Run a few closed-loop steps of the scenario's first trial, discarding the result."""
     world = World(scenario.world)
     sim_rng, nav_rng = spawn_rngs(0, 2)
-    sim = Simulator(world, scenario.robot, scenario.start_world, sim_rng, dt=scenario.dt, people=scenario.people)
+    sim = Simulator(world, scenario.robot, scenario.start_world, sim_rng, dt=scenario.dt, people=scenario.people,
+                    image_every=scenario.image_every, camera_blackout=scenario.camera_blackout)  # fmt: skip
     nav = make_navigator(scenario.method, scenario.robot, scenario.params, nav_rng)
     nav.reset(scenario.prior, scenario.start_hint, scenario.goal(scenario.tasks[0]))
     for _ in range(3):
@@ -330,12 +341,21 @@ def run_scenario(
     *,
     workers: int | None = None,
     on_trial: Callable[[TrialResult], None] | None = None,
+    executor=None,
 ) -> RunResult:
     """Run every seed of ``scenario``; ``workers`` processes (default: all cores).
 
     ``on_trial`` is called in the parent process as each trial finishes (in
-    completion order); the result lists trials by seed.
+    completion order); the result lists trials by seed. ``executor`` (see
+    :mod:`toponav.eval.executors`) runs the trials elsewhere, e.g. on a Ray
+    cluster; None or a local one runs them here. The records are the same
+    bit for bit either way.
     """
+    if executor is not None and executor.name != "local":
+        trials = executor.run_trials([(scenario, s) for s in scenario.seeds], on_trial)
+        return RunResult(scenario, trials)
+    if executor is not None and workers is None:
+        workers = executor.workers
     seeds = list(scenario.seeds)
     n_workers = min(workers or default_workers(), len(seeds))
     results: dict[int, TrialResult] = {}

@@ -47,6 +47,7 @@ from toponav.core.config import nested_config
 from toponav.core.errors import ConfigError, UnknownName
 from toponav.core.se2 import compose, wrap_angle
 from toponav.core.types import LaserScan
+from toponav.localization import beam_model as _beam_model  # noqa: F401  (registers "beam")
 from toponav.localization._mcl_kernels import cluster_stats, on_cells
 from toponav.localization.confidence import ConfidenceConfig, scan_fit
 from toponav.localization.motion import gaussian_poses, sample_motion_model_odometry
@@ -85,9 +86,11 @@ class MCLConfig:
     sensor_model
         Name of the laser model in
         :data:`~toponav.localization.sensor_models.SENSOR_MODELS`:
-        ``"likelihood_field"`` (AMCL's, the default) or
+        ``"likelihood_field"`` (AMCL's, the default),
         ``"likelihood_field_product"`` (the tempered product of
-        :class:`~toponav.localization.sensor_models.ProductFieldModel`).
+        :class:`~toponav.localization.sensor_models.ProductFieldModel`) or
+        ``"beam"`` (AMCL's beam model, a raycast per beam:
+        :class:`~toponav.localization.beam_model.BeamModel`).
     confidence
         Thresholds of the filter's own verdict, :attr:`MonteCarloLocalizer.state`
         (see :class:`~toponav.localization.confidence.ConfidenceConfig`).

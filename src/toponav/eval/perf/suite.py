@@ -12,7 +12,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from toponav.eval.perf import demo, field, grid, mcl, raycast, route, sim
+from toponav.eval.perf import demo, field, grid, mcl, raycast, route, sim, teach
 from toponav.eval.perf._harness import PROFILES, Profile, Result, all_threads, dist_version
 
 BENCHMARKS: dict[str, Callable[..., list[Result]]] = {
@@ -22,6 +22,7 @@ BENCHMARKS: dict[str, Callable[..., list[Result]]] = {
     "route": route.run,
     "grid": grid.run,
     "sim": sim.run,
+    "teach": teach.run,
     "demo": demo.run,
 }
 """The benchmarks in the order they run: name -> ``run(profile, progress) -> [Result]``."""
@@ -111,7 +112,8 @@ def run_suite(
     Returns
     -------
     dict
-        ``{"suite", "profile", "started", "duration_s", "machine", "results": [row, ...]}``;
+        ``{"suite", "profile", "started", "duration_s", "benchmark_durations_s", "machine",
+        "results": [row, ...]}``;
         each row has ``benchmark, unit, toponav, peer, peer_value, speedup,
         goal, meets_goal, note`` (see :class:`Result`).
     """
@@ -126,8 +128,11 @@ def run_suite(
     load_before = machine_info()["load_average"]
     t0 = time.perf_counter()
     results: list[Result] = []
+    durations: dict[str, float] = {}
     for name in names:
+        t1 = time.perf_counter()
         results.extend(BENCHMARKS[name](p, progress))
+        durations[name] = round(time.perf_counter() - t1, 1)
     machine = machine_info()
     machine["load_average_before"] = load_before
     return {
@@ -135,6 +140,7 @@ def run_suite(
         "profile": p.name,
         "started": started,
         "duration_s": round(time.perf_counter() - t0, 1),
+        "benchmark_durations_s": durations,
         "machine": machine,
         "results": [r.to_dict() for r in results],
     }
