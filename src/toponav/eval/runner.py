@@ -102,6 +102,39 @@ def _subsample(particles: np.ndarray, rng_seed: int) -> np.ndarray:
     return p[np.sort(idx)].copy()
 
 
+def task_record(
+    seed: int,
+    task_index: int,
+    from_place: str,
+    goal: str,
+    success: bool,
+    reason: str,
+    sim: Simulator,
+    t0: float,
+    travelled0: float,
+    collisions0: int,
+    start_xy: np.ndarray,
+    goal_world: np.ndarray,
+) -> dict[str, Any]:
+    """The figures of one finished task, common to every way of running one (in process, over ROS):
+    the simulator's clock, odometer and collision count at the task's start are ``t0``,
+    ``travelled0`` and ``collisions0``."""
+    return {
+        "trial": int(seed),
+        "seed": int(seed),
+        "task": task_index,
+        "from": from_place,
+        "goal": goal,
+        "success": success,
+        "reason": reason,
+        "time_s": round(float(sim.t - t0), 6),
+        "path_length_m": float(sim.distance_travelled - travelled0),
+        "straight_line_m": float(distance(start_xy, goal_world)),
+        "final_distance_m": float(distance(sim.truth, goal_world)),
+        "collisions": int(sim.collision_count - collisions0),
+    }
+
+
 def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> TrialResult:
     """Run every task of ``scenario`` in order with one seed.
 
@@ -194,20 +227,7 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
         parts = nav.telemetry().get("particles")
         if parts is not None:
             snapshots.append(Snapshot(sim.t, _subsample(parts, seed * 1000 + len(snapshots))))
-        rec: dict[str, Any] = {
-            "trial": int(seed),
-            "seed": int(seed),
-            "task": ti,
-            "from": from_place,
-            "goal": task,
-            "success": success,
-            "reason": reason,
-            "time_s": round(float(sim.t - t0), 6),
-            "path_length_m": float(sim.distance_travelled - travelled0),
-            "straight_line_m": float(distance(start_xy, goal_world)),
-            "final_distance_m": float(distance(sim.truth, goal_world)),
-            "collisions": int(sim.collision_count - coll0),
-        }
+        rec = task_record(seed, ti, from_place, task, success, reason, sim, t0, travelled0, coll0, start_xy, goal_world)
         if loc_err:
             rec["localization_error_mean_m"] = float(np.mean(loc_err))
             rec["localization_error_max_m"] = float(np.max(loc_err))

@@ -50,6 +50,7 @@ from toponav.core.rng import spawn_rngs
 from toponav.core.se2 import distance
 from toponav.core.types import Command, Observation
 from toponav.eval.metrics import summarize
+from toponav.eval.runner import task_record
 from toponav.eval.scenario import Scenario
 from toponav.navigation.base import Goal
 from toponav.ros import messages as M
@@ -316,21 +317,10 @@ def run_tasks(
             if int(s.get("goal_seq", -1)) == seq and s.get("state") == "reached":
                 reason = "stopped_short"
                 break
-        rec: dict[str, Any] = {
-            "trial": int(seed),
-            "seed": int(seed),
-            "task": ti,
-            "from": from_place,
-            "goal": task,
-            "success": success,
-            "reason": reason,
-            "time_s": round(float(sim.t - t0), 6),
-            "path_length_m": float(sim.distance_travelled - travelled0),
-            "straight_line_m": float(distance(start_xy, goal_world)),
-            "final_distance_m": float(distance(sim.truth, goal_world)),
-            "collisions": int(sim.collision_count - coll0),
-            "transport": "ros",
-        }
+        rec: dict[str, Any] = task_record(
+            seed, ti, from_place, task, success, reason, sim, t0, travelled0, coll0, start_xy, goal_world
+        )
+        rec["transport"] = "ros"
         records.append(rec)
         if on_task is not None:
             on_task(rec)
