@@ -106,3 +106,30 @@ def test_goal_the_sketch_does_not_connect_is_one_clear_error(office_sketch, tmp_
     path.write_text(yaml.safe_dump(doc))
     with pytest.raises(ScenarioError, match="start.prior"):
         load_scenario(path)
+
+
+def test_a_start_estimate_3_m_off_on_a_sketch_is_recovered_not_no_route(office_sketch, tmp_path):
+    """The robot is told it starts 3 m from where it is on the drawing. The sketch filter alone
+    would track the wrong place; the scan no longer fits there, the estimate is doubted, matched
+    over the drawing at a lattice of scales and re-seeded, and the robot reaches its goal."""
+    d, sk, _ = office_sketch
+    places = {"lobby": (23.5, 3.0), "storage-1": (17.8, 3.0), "meeting-b": (13.45, 4.6)}
+    extra = {"robot": ROBOT, "limits": {"time_per_task_s": 150}, "success_radius": 1.0}
+    path = write_sketch_scenario(
+        tmp_path / "s", sk, world_yaml=d / "world.yaml", places=places, start="lobby",
+        tasks=["meeting-b", "lobby"], trials=1, extra=extra,
+    )  # fmt: skip
+    doc = yaml.safe_load(path.read_text())
+    x, y, th = doc["start"]["prior"]
+    doc["start"]["prior"] = [x - 3.0, y, th]
+    path.write_text(yaml.safe_dump(doc))
+    res = run_trial(load_scenario(path), 0)
+    for rec in res.records:
+        assert rec["success"], rec
+        assert rec["collisions"] == 0
+    assert res.records[0]["method"]["reseeds"] >= 1
+    # Without the re-localization the same start fails: the test measures the mechanism.
+    doc["params"] = {"relocalize": False}
+    path.write_text(yaml.safe_dump(doc))
+    alone = run_trial(load_scenario(path), 0)
+    assert not alone.records[0]["success"]

@@ -748,6 +748,7 @@ class ScaleMCL(ParticleFilter):
         scale_std: float | None = None,
         particles: int | None = None,
         free_only: bool = False,
+        keep_scale_memory: bool = False,
     ) -> tuple[float, float]:
         """Gaussian initialisation around ``pose`` with scales around ``(a0, b0)``.
 
@@ -769,6 +770,9 @@ class ScaleMCL(ParticleFilter):
             Number of particles from now on (default: the configured number).
         free_only
             Draw again (up to 20 times) the poses that fall off the sketch's free cells.
+        keep_scale_memory
+            Keep the drawing's overall scale learnt so far (a re-seed on the same drawing),
+            instead of starting it afresh from ``(a0, b0)``.
 
         Returns
         -------
@@ -804,10 +808,11 @@ class ScaleMCL(ParticleFilter):
             p[:, 3:] *= _gamma(self.rng, s_std, n)
         np.clip(p[:, 3:], cfg.min_scale, cfg.max_scale, out=p[:, 3:])
         self.memory.virtual = (None, None)
-        # The sketch's overall scale per axis (scale_reversion): the mean log of the initial scales
-        # and of every virtual measurement since.
-        self.memory.log_scale_sum = np.log([a0, b0])
-        self.memory.scale_count = np.ones(2)
+        if not keep_scale_memory:
+            # The sketch's overall scale per axis (scale_reversion): the mean log of the initial
+            # scales and of every virtual measurement since.
+            self.memory.log_scale_sum = np.log([a0, b0])
+            self.memory.scale_count = np.ones(2)
         self._reset(p)
         return a0, b0
 

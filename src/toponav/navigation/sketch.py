@@ -20,8 +20,9 @@ from toponav.control.dwa import DWAConfig, DynamicWindow
 from toponav.control.follower import PurePursuit, PurePursuitConfig
 from toponav.core.errors import ConfigError, NoRoute, ToponavError
 from toponav.core.se2 import distance, relative, transform_points
-from toponav.core.types import Command, NavStatus, Observation, RobotSpec
+from toponav.core.types import Command, NavState, NavStatus, Observation, RobotSpec
 from toponav.localization.scale_mcl import ScaleMCL, ScaleMCLConfig, scale_scan
+from toponav.localization.scale_relocalize import ScaleRelocalizeConfig, ScaleRelocalizer
 from toponav.maps.grid import OccupancyGrid
 from toponav.maps.sketch import dominant_direction
 from toponav.navigation.base import (
@@ -89,6 +90,17 @@ class SketchConfig:
         The task fails with ``stuck`` when the estimate has not moved 0.25 m in this long [s].
     max_planning_failures
         Consecutive global planning failures after which the task fails with ``no_route``.
+    relocalize
+        Find the robot again by scan matching over the drawing at a lattice of scales
+        (:class:`~toponav.localization.scale_relocalize.ScaleRelocalizer`) when a task has
+        failed, when no route can be planned from the estimate, or when the filter says
+        ``lost``; a route is reported missing (``no_route``) only once the match has confirmed
+        the estimate or found nothing better. False keeps the paper's filter alone.
+    relocalize_turn_speed
+        Turn rate [rad/s] in place while looking for a match with no route to follow.
+    relocalize_goal_m
+        A task that ends (a new goal arrives) with the estimate farther than this [sketch m] from
+        its goal counts as failed, and the estimate is doubted.
     """
 
     particles: int = 2000
@@ -117,6 +129,9 @@ class SketchConfig:
     max_speed: float | None = None
     stuck_timeout_s: float = 30.0
     max_planning_failures: int = 30
+    relocalize: bool = True
+    relocalize_turn_speed: float = 0.4
+    relocalize_goal_m: float = 2.0
 
     def __post_init__(self) -> None:
         for name in ("rho", "goal_tolerance", "replan_period_s", "replan_deviation", "local_period_s", "lookahead"):
@@ -174,6 +189,8 @@ class SketchNavigator(Navigator):
         self._dwa = DynamicWindow(DWAConfig(), robot)
         self._local = ScanGridPlanner(robot.radius, ScanGridConfig())
         self._mcl: ScaleMCL | None = None
+        self._reloc: ScaleRelocalizer | None = None
+        self._t = 0.0
         self._planner: GridPlanner | None = None
         self._thin_planner: GridPlanner | None = None
         self._start: StartHint | None = None
@@ -196,6 +213,10 @@ class SketchNavigator(Navigator):
         except ToponavError:
             self.direction = 0.0  # no straight walls found: keep the sketch's own axes
         self._mcl = ScaleMCL(prior.grid, self.config.mcl(), self.rng, self.direction)
+        self._reloc = ScaleRelocalizer(self._mcl, ScaleRelocalizeConfig()) if self.config.relocalize else None
+        self._match_now = False
+        self._status = NavStatus.running()
+        self._goal = None
         self._start = start
         self._initialised = False
         self._thin_planner = None
@@ -214,6 +235,14 @@ class SketchNavigator(Navigator):
         self.set_goal(goal)
 
     def set_goal(self, goal: Goal) -> None:
+        if self._reloc is not None and self._goal is not None and self._est is not None:
+            # The last task failed (its own verdict, or it was cut off away from its goal): a wrong
+            # estimate is the likeliest cause, and it would doom this one.
+            st = self._status.state
+            away = float(distance(self._est[:3], self._goal.position)) > self.config.relocalize_goal_m
+            if st is NavState.FAILED or (st is not NavState.SUCCEEDED and away):
+                self._doubt("task_failed")
+        self._noroute_doubt = False
         self._goal = goal
         self._path = None
         self._progress = 0
@@ -239,12 +268,27 @@ class SketchNavigator(Navigator):
                 scan=obs.scan,
             )
             self._initialised = True
-        self._mcl.update(obs.odom, obs.scan)
+        self._t = float(obs.t)
+        updated = self._mcl.update(obs.odom, obs.scan)
+        if self._reloc is not None:
+            keyframe = self._reloc.observe(obs.odom, obs.scan)
+            if updated and self._reloc.judge(obs.t):
+                self._match_now = True  # a doubt that started now: match at once
+            if keyframe and self._reloc.check(obs.t):
+                self._match_now = True
+            if self._reloc.doubting and (keyframe or self._match_now):
+                self._match_now = False
+                if self._reloc.step(obs.t):
+                    self._after_reseed()
         est = self._mcl.estimate()
         self._est = est
         pose = est[:3]
 
         if float(distance(pose, self._goal.position)) <= self.config.goal_tolerance:
+            if self._reloc is not None and self._reloc.doubting:
+                # "Arrived" by an estimate in doubt: stand and look until the match settles it.
+                self._last_cmd = Command(0.0, self.config.relocalize_turn_speed)
+                return self._last_cmd
             self._status = NavStatus.succeeded()
             return self._stop()
         if self._watchdog.stuck(obs.t, pose):
@@ -264,10 +308,20 @@ class SketchNavigator(Navigator):
                 self._plan_failures = 0
             except NoRoute as err:
                 self._plan_failures += 1
-                if self._plan_failures >= self.config.max_planning_failures:
+                if self._reloc is not None and not self._noroute_doubt:
+                    # No route from the estimate: first ask whether the estimate is where the robot is.
+                    self._noroute_doubt = True
+                    self._doubt("no_route")
+                if self._reloc is not None and self._reloc.doubting:
+                    self._plan_failures = 0
+                elif self._plan_failures >= self.config.max_planning_failures:
                     self._status = NavStatus.failed(f"no_route: {err}")
                     return self._stop()
                 if self._path is None:
+                    if self._reloc is not None and self._reloc.doubting:
+                        # Nothing to follow: turn in place so that new views reach the matcher.
+                        self._last_cmd = Command(0.0, self.config.relocalize_turn_speed)
+                        return self._last_cmd
                     return self._stop()
             self._last_plan_t = obs.t
 
@@ -281,6 +335,24 @@ class SketchNavigator(Navigator):
         cmd = self._dwa.compute(self._last_cmd.v, self._last_cmd.w, carrot, obstacles, preferred)
         self._last_cmd = cmd
         return cmd
+
+    def _doubt(self, reason: str) -> None:
+        assert self._reloc is not None
+        if not self._reloc.doubting:
+            self._reloc.doubt(self._t, reason)
+            self._match_now = True
+
+    def _after_reseed(self) -> None:
+        """The filter moved to a global match: what was planned or remembered at the old estimate goes."""
+        self._path = None
+        self._progress = 0
+        self._last_plan_t = -np.inf
+        self._plan_failures = 0
+        self._local_path = None
+        self._seen.clear()
+        self._closed.clear()
+        self._best_rest, self._best_rest_t = np.inf, -np.inf
+        self._watchdog.reset()
 
     def _remember(self, obs: Observation, est: np.ndarray) -> None:
         """Keep the scaled scan's returns near the robot, in the sketch, for :meth:`_plan_global`."""
@@ -477,6 +549,11 @@ class SketchNavigator(Navigator):
 
     def figures(self) -> dict[str, float]:
         out = {"replans": float(self._replans)}
+        if self._reloc is not None:
+            ev = [e.kind for e in self._reloc.events]
+            out["doubts"] = float(ev.count("doubt"))
+            out["reseeds"] = float(ev.count("reseed"))
+            out["global_matches"] = float(self._reloc.n_matches)
         if self._est is not None:
             out["scale_a"] = float(self._est[3])
             out["scale_b"] = float(self._est[4])
