@@ -404,6 +404,14 @@ def localize_cmd(
     duration: Annotated[float, typer.Option(help="With --starts: log time [s] of each run.")] = 120.0,
     kidnap_after: Annotated[float, typer.Option(help="With --kidnap: when [s into the run] to kidnap.")] = 60.0,
     allow_partial: AllowPartial = False,
+    rerun: Annotated[
+        Path | None,
+        typer.Option(
+            "--rerun",
+            metavar="OUT.rrd",
+            help="Record the run (map, scans, particles, estimate, reference) as a Rerun file (needs the rerun extra).",
+        ),
+    ] = None,
 ) -> None:
     """Run MCL over a log on a map; exit 1 when the run failed (the summary's `failed`: diverged from the
     reference, or on a raw log the scans never came to fit the map).
@@ -418,6 +426,13 @@ def localize_cmd(
     check_seed(seed)
     check_output_file(json_out, "--json")
     check_output_file(plot, "--plot")
+    check_output_file(rerun, "--rerun")
+    if rerun is not None:
+        if starts is not None:
+            raise ConfigError("--rerun: records one run; leave out --starts")
+        from toponav.eval.rerun_rec import import_rerun
+
+        import_rerun()
     if starts is not None:
         if starts < 1:
             raise ConfigError(f"--starts: expected an integer >= 1, got {starts}")
@@ -485,11 +500,24 @@ def localize_cmd(
         beam_model=beam_model,
         temperature=temperature,
     )
+    recording = None
+    if rerun is not None:
+        from toponav.eval.rerun_rec import LogRecorder, RerunLog
+
+        recording = RerunLog(rerun, recording_id=f"toponav-log-{log.name}")
     with _progress() as progress:
         bar = progress.add_task(f"localizing {log.name}", total=len(log))
         result = localize_log(
-            log, grid, cfg, seed=seed, progress=lambda done, total: progress.update(bar, completed=done)
+            log,
+            grid,
+            cfg,
+            seed=seed,
+            progress=lambda done, total: progress.update(bar, completed=done),
+            observer=None if recording is None else LogRecorder(recording, grid),
         )
+    if recording is not None:
+        recording.close()
+        console.print(f"rerun recording: {rerun}  (view it with: rerun {rerun})", markup=False)
     s = result.summary
     s["map"] = str(map_path)
     doc = _json_safe({"summary": s, "log_report": log.report.to_dict(), "scans": result.records()})

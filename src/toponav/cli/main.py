@@ -94,6 +94,9 @@ def _add_subcommands() -> None:
     app.add_typer(sketch_app, name="sketch", cls=_Group)
     app.add_typer(vision_app, name="vision", cls=_Group)
     app.command("sweep")(sweep)
+    from toponav.cli.serve_cmd import serve_cmd
+
+    app.command("serve")(serve_cmd)
 
     from toponav.cli.teach_cmd import bench_teach_cmd, teach_cmd, teach_import_cmd
 
@@ -159,7 +162,7 @@ def _print_summary(result) -> None:
     console.print(summary_line(result.summary()), markup=False, highlight=False, soft_wrap=True)
 
 
-def _run_with_progress(scenario, workers: int | None, executor=None):
+def _run_with_progress(scenario, workers: int | None, executor=None, observer=None):
     from toponav.eval.runner import run_scenario
 
     with Progress(
@@ -178,7 +181,7 @@ def _run_with_progress(scenario, workers: int | None, executor=None):
             progress.console.print(f"  seed {trial.seed}: {ok}/{len(trial.records)} tasks succeeded")
             progress.advance(bar)
 
-        return run_scenario(scenario, workers=workers, on_trial=done, executor=executor)
+        return run_scenario(scenario, workers=workers, on_trial=done, executor=executor, observer=observer)
 
 
 @app.command()
@@ -207,6 +210,15 @@ def run(
             show_default=False,
         ),
     ] = MAX_TRIALS,
+    rerun: Annotated[
+        Path | None,
+        typer.Option(
+            "--rerun",
+            metavar="OUT.rrd",
+            help="Record every trial (maps, scans, particles, estimate, truth, graph, path) as a Rerun file; "
+            "the trials then run one after another in this process (needs the rerun extra).",
+        ),
+    ] = None,
 ) -> None:
     """Run a scenario: every trial and task, with a summary table; exit 1 unless all tasks succeed."""
     from toponav.eval.report import write_report, write_results_json
@@ -228,14 +240,27 @@ def run(
             raise ToponavError(f"--method: unknown method {method!r}; known: {', '.join(NAVIGATORS.names())}")
     check_output_file(json_out, "--json")
     check_output_dir(report, "--report")
+    check_output_file(rerun, "--rerun")
+    if rerun is not None:
+        from toponav.eval.rerun_rec import import_rerun
+
+        import_rerun()
     from toponav.eval.executors import parse_executor
 
     ex = parse_executor(executor, workers)
     sc = load_scenario(scenario, max_trials=max_trials).with_overrides(
         method=method, trials=trials, seed=seed, max_trials=max_trials
     )
-    result = _run_with_progress(sc, workers, ex)
+    if rerun is None:
+        result = _run_with_progress(sc, workers, ex)
+    else:
+        from toponav.eval.rerun_rec import scenario_recording
+
+        with scenario_recording(rerun, sc) as observer:
+            result = _run_with_progress(sc, workers, ex, observer=observer)
     _print_summary(result)
+    if rerun is not None:
+        console.print(f"rerun recording: {escape(str(rerun))}  (view it with: rerun {escape(str(rerun))})")
     if json_out is not None:
         write_results_json(result, json_out)
         console.print(f"results: {escape(str(json_out))}")

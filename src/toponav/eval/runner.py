@@ -21,11 +21,12 @@ import numpy as np
 
 from toponav.core.rng import spawn_rngs
 from toponav.core.se2 import distance
-from toponav.core.types import NavState
+from toponav.core.types import Command, NavState, Observation
 from toponav.eval.metrics import summarize, teach_figures
 from toponav.eval.scenario import Scenario
 from toponav.localization.log_relocalize import found_index
 from toponav.navigation import make_navigator
+from toponav.navigation.base import Navigator
 from toponav.sim.simulator import Simulator
 from toponav.sim.world import World
 
@@ -135,8 +136,61 @@ def task_record(
     }
 
 
-def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> TrialResult:
+@dataclass
+class StepView:
+    """What a :class:`TrialObserver` sees after each closed-loop step of a trial.
+
+    ``truth`` is ``T_world_base`` ``(3,)`` where ``observation`` was taken, at time ``t`` [s];
+    ``estimate`` the navigator's ``T_map_base`` after the step (None when it keeps none);
+    ``command`` what it answered. ``navigator`` and ``simulator`` are the live objects (read only:
+    an observer must not change them, or the run is no longer the scenario's).
+    """
+
+    seed: int
+    step: int
+    t: float
+    task_index: int
+    task: str
+    truth: np.ndarray
+    estimate: np.ndarray | None
+    observation: Observation
+    command: Command
+    navigator: Navigator
+    simulator: Simulator
+
+
+class TrialObserver:
+    """Watches one trial as it runs (a recorder, a live view); every hook does nothing by default.
+
+    The runner calls :meth:`on_start` once the navigator has its prior and first goal,
+    :meth:`on_step` after every step, :meth:`on_task_end` with each task's record and
+    :meth:`on_end` with the trial's result. An exception raised by a hook ends the trial
+    and reaches the caller of :func:`run_trial` (a live view's stop button).
+    """
+
+    def on_start(self, scenario: Scenario, seed: int, simulator: Simulator, navigator: Navigator) -> None:
+        """The trial starts: the navigator has been reset on the prior."""
+
+    def on_task_start(self, task_index: int, task: str) -> None:
+        """Task ``task_index`` (goal place ``task``) starts."""
+
+    def on_step(self, view: StepView) -> None:
+        """One step has been taken."""
+
+    def on_task_end(self, record: dict[str, Any]) -> None:
+        """A task ended with this record (see :func:`task_record`)."""
+
+    def on_end(self, result: TrialResult) -> None:
+        """The trial ended."""
+
+
+def run_trial(
+    scenario: Scenario, seed: int, world: World | None = None, observer: TrialObserver | None = None
+) -> TrialResult:
     """Run every task of ``scenario`` in order with one seed.
+
+    ``observer`` (a :class:`TrialObserver`) watches the trial step by step; it
+    draws no random number, so the records are the same with or without one.
 
     A task succeeds when the true position comes within ``success_radius`` of
     the goal's world position before the time limit, without a collision.
@@ -171,8 +225,12 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
         goal_world = scenario.places[task].world
         if ti == 0:
             nav.reset(scenario.prior, scenario.start_hint, goal)
+            if observer is not None:
+                observer.on_start(scenario, int(seed), sim, nav)
         else:
             nav.set_goal(goal)
+        if observer is not None:
+            observer.on_task_start(ti, task)
         t0 = sim.t
         k_task = len(truth)
         start_xy = sim.truth[:2].copy()
@@ -205,6 +263,9 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
             step_coll.append(sim.collision_count > coll_seen)
             coll_seen = sim.collision_count
             step_err.append(float(distance(e, pose)) if scenario.same_frame and e is not None else np.nan)
+            if observer is not None:
+                e_view = None if e is None else np.asarray(e, dtype=np.float64)
+                observer.on_step(StepView(int(seed), len(truth) - 1, t_obs, ti, task, pose, e_view, obs, cmd, nav, sim))
             if scenario.same_frame and e is not None:
                 loc_err.append(float(distance(e, pose)))
             if k in snap_at:
@@ -238,6 +299,8 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
         if figs:
             rec["method"] = {k: float(v) for k, v in sorted(figs.items())}
         records.append(rec)
+        if observer is not None:
+            observer.on_task_end(rec)
         from_place = task
 
     def _stack(rows: list[np.ndarray]) -> np.ndarray:
@@ -252,7 +315,7 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
         kidnap["task"] = kidnap_task
         records[kidnap_task]["kidnap"] = dict(kidnap)
 
-    return TrialResult(
+    result = TrialResult(
         seed=int(seed),
         records=records,
         truth=_stack(truth),
@@ -264,6 +327,9 @@ def run_trial(scenario: Scenario, seed: int, world: World | None = None) -> Tria
         traces={k: np.array(v, dtype=np.float64) for k, v in traces.items()},
         kidnap=kidnap,
     )
+    if observer is not None:
+        observer.on_end(result)
+    return result
 
 
 # -- parallel execution --------------------------------------------------------------------
@@ -362,6 +428,7 @@ def run_scenario(
     workers: int | None = None,
     on_trial: Callable[[TrialResult], None] | None = None,
     executor=None,
+    observer: Callable[[int], TrialObserver] | None = None,
 ) -> RunResult:
     """Run every seed of ``scenario``; ``workers`` processes (default: all cores).
 
@@ -369,8 +436,18 @@ def run_scenario(
     completion order); the result lists trials by seed. ``executor`` (see
     :mod:`toponav.eval.executors`) runs the trials elsewhere, e.g. on a Ray
     cluster; None or a local one runs them here. The records are the same
-    bit for bit either way.
+    bit for bit either way. ``observer`` makes a :class:`TrialObserver` per seed
+    (a Rerun recorder, say); with one, the trials run here, one after another.
     """
+    if observer is not None:
+        world = World(scenario.world)
+        trials = []
+        for s in scenario.seeds:
+            res = run_trial(scenario, s, world, observer(int(s)))
+            trials.append(res)
+            if on_trial:
+                on_trial(res)
+        return RunResult(scenario, trials)
     if executor is not None and executor.name != "local":
         trials = executor.run_trials([(scenario, s) for s in scenario.seeds], on_trial)
         return RunResult(scenario, trials)

@@ -624,12 +624,27 @@ def _stats(x: np.ndarray) -> dict:
     }
 
 
+@dataclass(frozen=True, eq=False)
+class LogStep:
+    """What an observer of :func:`localize_log` sees after each scan: its index, the run's clock
+    ``t`` [s from the first scan], the scan, the estimate ``T_map_base`` ``(3,)``, the particles
+    ``(N, 3)`` (the filter's own array: read, never change) and the reference pose or None."""
+
+    index: int
+    t: float
+    scan: LaserScan
+    estimate: np.ndarray
+    particles: np.ndarray
+    reference: np.ndarray | None
+
+
 def localize_log(
     log,
     grid: OccupancyGrid,
     config: LogLocalizeConfig | None = None,
     seed: int = 0,
     progress: Callable[[int, int], None] | None = None,
+    observer: Callable[[LogStep], None] | None = None,
 ) -> LogLocalization:
     """Run MCL over ``log`` on ``grid``.
 
@@ -646,6 +661,9 @@ def localize_log(
         Seeds the odometry noise and the filter (independent streams).
     progress
         Called as ``progress(scans_done, scans_total)``.
+    observer
+        Called with a :class:`LogStep` after each scan (a Rerun recorder, say); it draws no
+        random number, so the results are the same with or without one.
 
     Returns
     -------
@@ -762,6 +780,9 @@ def localize_log(
         ms[i] = 1e3 * (time.perf_counter() - t0)
         conv[i] = mcl.converged()
         fit[i] = fitter(est[i], scan)
+        if observer is not None:
+            observer(LogStep(i, float(clock[i]), scan, est[i].copy(), mcl.particles,
+                             None if ref is None else ref[i].copy()))  # fmt: skip
         if progress is not None:
             progress(i + 1, n)
 
