@@ -550,37 +550,36 @@ class RunManager:
     def _work(self, run: LiveRun) -> None:
         sc = run.scenario
         t0 = time.perf_counter()
+        final = "failed"
         try:
             trial = run_trial(sc, sc.seeds[0], observer=LiveObserver(run))
             run.sim_s = float(trial.truth.shape[0] * sc.dt)
             from toponav.eval.runner import RunResult
 
-            res = RunResult(sc, [trial])
-            run.result = res.to_json()
-            try:
-                from toponav.viz.trajectory import plot_trial
+            run.result = RunResult(sc, [trial]).to_json()
+            from toponav.viz.trajectory import plot_trial
 
-                ok = sum(r["success"] for r in trial.records)
-                png = run.folder / "trajectory.png"
-                plot_trial(png, world=sc.world, prior=sc.prior.grid,
-                           places_world={n: p.world for n, p in sc.places.items()},
-                           places_prior={n: p.prior for n, p in sc.places.items()}, goals=list(sc.tasks),
-                           truth=trial.truth, estimate=trial.estimate,
-                           snapshots=[(s.t, s.particles) for s in trial.snapshots], collisions=trial.collisions,
-                           title=f"{sc.method} · seed {trial.seed} · {ok}/{len(trial.records)} tasks",
-                           same_frame=sc.same_frame)  # fmt: skip
-                run.trajectory_png = png.read_bytes()
-            finally:
-                run.state = "done"
+            ok = sum(r["success"] for r in trial.records)
+            png = run.folder / "trajectory.png"
+            plot_trial(png, world=sc.world, prior=sc.prior.grid,
+                       places_world={n: p.world for n, p in sc.places.items()},
+                       places_prior={n: p.prior for n, p in sc.places.items()}, goals=list(sc.tasks),
+                       truth=trial.truth, estimate=trial.estimate,
+                       snapshots=[(s.t, s.particles) for s in trial.snapshots], collisions=trial.collisions,
+                       title=f"{sc.method} · seed {trial.seed} · {ok}/{len(trial.records)} tasks",
+                       same_frame=sc.same_frame)  # fmt: skip
+            run.trajectory_png = png.read_bytes()
+            final = "done"
         except RunStopped:
-            run.state = "stopped"
+            final = "stopped"
         except ToponavError as err:
-            run.error, run.state = _scrub(str(err), run.folder, "scenario"), "failed"
+            run.error = _scrub(str(err), run.folder, "scenario")
         except Exception as err:  # a bug: the page says so, the server keeps serving
-            run.error, run.state = f"internal error: {type(err).__name__}: {err}", "failed"
+            run.error = f"internal error: {type(err).__name__}: {err}"
         finally:
             run.wall_s = time.perf_counter() - t0
             shutil.rmtree(run.folder, ignore_errors=True)
+            run.state = final  # last: a finished run has no folder left
 
     def stop(self, run_id: str) -> LiveRun:
         run = self.get(run_id)
