@@ -138,9 +138,9 @@ class RerunLog:
 
 
 def _graph_strips(tm) -> tuple[np.ndarray, list[np.ndarray], list[str]]:
-    nodes = np.array([n.xy for n in tm.nodes()], dtype=np.float64).reshape(-1, 2)
-    labels = [n.id for n in tm.nodes()]
-    strips = [np.asarray(e.path, dtype=np.float64)[:, :2] for e in tm.edges()]
+    nodes = np.array([n.xy for n in tm.nodes], dtype=np.float64).reshape(-1, 2)
+    labels = [n.id for n in tm.nodes]
+    strips = [np.asarray(e.path, dtype=np.float64)[:, :2] for e in tm.edges]
     return nodes, strips, labels
 
 

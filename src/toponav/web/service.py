@@ -252,10 +252,10 @@ class MapStore:
             t0 = time.perf_counter()
             tm = build_floorplan_topomap(m.grid, {}, FloorPlanGraphConfig(robot_radius=_float_field(
                 robot_radius, "robot_radius")))  # fmt: skip
-            nodes = [{"id": n.id, "kind": n.kind, "xy": [round(float(v), 3) for v in n.xy]} for n in tm.nodes()]
+            nodes = [{"id": n.id, "kind": n.kind, "xy": [round(float(v), 3) for v in n.xy]} for n in tm.nodes]
             edges = [
                 {"source": e.source, "target": e.target, "path": _rounded(np.asarray(e.path)[:, :2], 3)}
-                for e in tm.edges()
+                for e in tm.edges
             ]
             st = tm.attrs.get("stats", {})
             m.topomap = {"nodes": nodes, "edges": edges, "stats": {"nodes": len(nodes), "edges": len(edges),
