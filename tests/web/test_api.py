@@ -132,7 +132,7 @@ def _corridor_places(info: dict) -> dict[str, list[float]]:
     return {"a": m(121, 270), "b": m(430, 121), "c": m(738, 270)}
 
 
-def test_run_over_websocket(client):
+def test_run_over_websocket(client, tmp_path):
     info = _drawing_map(client)
     body = {"map": info["id"], "method": "metric", "world": "own", "places": _corridor_places(info),
             "start": "a", "tasks": ["b"], "speed": 0, "tab": "t1", "time_per_task_s": 20}  # fmt: skip
@@ -157,6 +157,17 @@ def test_run_over_websocket(client):
     assert "method: metric" in yml and "prior.yaml" in yml
     z = client.get(end["bundle"])
     assert z.status_code == 200 and z.content[:2] == b"PK"
+    # the bundle reproduces the run from the CLI's loader, record for record
+    import zipfile
+
+    from toponav.eval.runner import run_trial
+    from toponav.eval.scenario import load_scenario
+
+    out = tmp_path / "bundle"
+    zipfile.ZipFile(io.BytesIO(z.content)).extractall(out)
+    sc = load_scenario(out / "toponav-run" / "scenario.yaml")
+    again = run_trial(sc, sc.seeds[0]).records
+    assert [(r["success"], r["time_s"]) for r in again] == [(r["success"], r["time_s"]) for r in end["records"]]
     # the run's folder is gone; the map's stays
     assert not [p for p in client.work.iterdir() if p.name.startswith("run-")]
 
@@ -204,3 +215,35 @@ def test_server_folder_is_removed_on_shutdown(tmp_path):
         root = Path(app.state.toponav.root)
         assert root.is_dir() and os.stat(root).st_mode & 0o077 == 0
     assert not root.exists()
+
+
+def test_plan_upload_with_scale_points_and_topomap(client):
+    from toponav.io.ros_map import load_ros_map
+    from toponav.sim.worlds import world_path
+    from toponav.web.service import grid_picture
+
+    plan = grid_picture(load_ros_map(world_path("office-loop") / "plan.yaml"))  # 901 x 541 px at 0.05 m
+    # scale points: the image's width, 901 px, is 45.05 m
+    r = client.post("/api/maps", data={"kind": "plan", "scale_points": f"0,10,901,10,{901 * 0.05}"},
+                    files={"file": ("plan.png", _png(plan), "image/png")})  # fmt: skip
+    assert r.status_code == 201, r.text
+    info = r.json()
+    assert info["kind"] == "plan"
+    tm = client.post(f"/api/maps/{info['id']}/topomap").json()
+    assert tm["stats"]["nodes"] >= 10 and len(tm["edges"]) >= 10
+    xy = np.array([n["xy"] for n in tm["nodes"]])
+    assert xy[:, 0].max() < 46 and xy[:, 1].max() < 28  # metres at the plan's scale, not pixels
+    # a drawing is no floor plan
+    d = _drawing_map(client)
+    r = client.post(f"/api/maps/{d['id']}/topomap")
+    assert r.status_code == 400 and "floor plan" in r.json()["error"]
+
+
+def test_sketch_photo_of_a_world(client):
+    photo = loop_drawing().astype(np.int16)
+    photo = np.clip(photo * 0.8 + 30 + np.random.default_rng(0).normal(0, 6, photo.shape), 0, 255).astype(np.uint8)
+    r = client.post("/api/maps", data={"kind": "sketch", "approx_resolution": "0.05", "world": "office-loop"},
+                    files={"file": ("photo.jpg", _png(photo), "image/jpeg")})  # fmt: skip
+    assert r.status_code == 201, r.text
+    info = r.json()
+    assert info["world"] == "office-loop" and "lobby" in info["world_places"]

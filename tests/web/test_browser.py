@@ -113,7 +113,7 @@ def test_draw_sketch_name_places_and_watch_the_sketch_method(page, tmp_path):
     _drag(pg, box, (850, 500), (880, 520))
     pg.click("#tool-pen")
     pg.select_option("#draw-world", "office-loop")
-    pg.screenshot(path=str(tmp_path / "1-drawing.png"))
+    pg.locator("#map-section").screenshot(path=str(tmp_path / "1-drawing.png"))
     pg.click("#use-drawing")
     pg.wait_for_selector("#places-section:not(.hidden)")
     assert "map ready" in pg.inner_text("#map-message")
@@ -124,12 +124,13 @@ def test_draw_sketch_name_places_and_watch_the_sketch_method(page, tmp_path):
         pg.fill("#place-name", name)
         pg.press("#place-name", "Enter")
     assert pg.locator("#place-list li").count() == 3
-    # drag a place a little and back: it moves
+    # drag a place a little: it moves
     before = pg.evaluate("window.toponav.places['corridor-northeast'].slice()")
-    _drag(pg, view, PLACES["corridor-northeast"], (PLACES["corridor-northeast"][0], PLACES["corridor-northeast"][1] + 4))
+    px, py = PLACES["corridor-northeast"]
+    _drag(pg, view, (px, py), (px, py + 4))
     after = pg.evaluate("window.toponav.places['corridor-northeast'].slice()")
     assert after[1] < before[1]  # dragged down the screen: south on the map
-    pg.screenshot(path=str(tmp_path / "2-places.png"))
+    pg.locator("#places-section").screenshot(path=str(tmp_path / "2-places.png"))
 
     assert pg.input_value("#method") == "sketch"
     assert pg.input_value("#run-world") == "office-loop"
@@ -137,11 +138,9 @@ def test_draw_sketch_name_places_and_watch_the_sketch_method(page, tmp_path):
     pg.click("#run")
     pg.wait_for_function("window.toponav.stats.frames >= 10", timeout=60_000)
     first = pg.evaluate("window.toponav.trail[0]")
-    pg.wait_for_function(
-        f"(() => {{ const t = window.toponav.frame.truth; return Math.hypot(t[0] - {first[0]}, t[1] - {first[1]}) > 1.0; }})()",
-        timeout=60_000,
-    )  # fmt: skip
-    pg.screenshot(path=str(tmp_path / "3-live.png"))
+    moved = "(() => { const t = window.toponav.frame.truth; return Math.hypot(t[0] - X, t[1] - Y) > 1.0; })()"
+    pg.wait_for_function(moved.replace("X", str(first[0])).replace("Y", str(first[1])), timeout=60_000)
+    pg.locator("#run-section").screenshot(path=str(tmp_path / "3-live.png"))
     pg.wait_for_selector("#results-section:not(.hidden)", timeout=240_000)
     rows = pg.locator("#results tbody tr")
     assert rows.count() == 2
@@ -149,8 +148,11 @@ def test_draw_sketch_name_places_and_watch_the_sketch_method(page, tmp_path):
     assert pg.locator("#trajectory").evaluate("img => img.complete && img.naturalWidth > 0") or pg.wait_for_function(
         "document.getElementById('trajectory').naturalWidth > 0")  # fmt: skip
     assert pg.get_attribute("#dl-yaml", "href").endswith("/scenario.yaml")
-    pg.screenshot(path=str(tmp_path / "4-results.png"), full_page=True)
+    pg.locator("#results-section").screenshot(path=str(tmp_path / "4-results.png"))
+    pg.screenshot(path=str(tmp_path / "5-page.png"), full_page=True)
     assert (tmp_path / "4-results.png").stat().st_size > 10_000
+    # the page drew the run as it went (the view is redrawn between frames too)
+    assert pg.evaluate("window.toponav.draws") >= pg.evaluate("window.toponav.stats.frames") / 2
 
 
 @pytest.mark.realdata
@@ -169,7 +171,7 @@ def test_upload_hospital_plan_and_build_the_topometric_map(page, tmp_path):
     n_nodes = int(stats.split()[0])
     assert n_nodes >= 40, stats
     assert pg.evaluate("window.toponav.topomap.edges.length") > 40
-    pg.screenshot(path=str(tmp_path / "hospital-topomap.png"), full_page=True)
+    pg.locator("#places-section").screenshot(path=str(tmp_path / "hospital-topomap.png"))
 
 
 def test_bad_uploads_show_one_clear_line(page, tmp_path):

@@ -369,6 +369,7 @@ class LiveRun:
     scenario_yaml: str = ""
     bundle: bytes | None = None
     wall_s: float = 0.0
+    """Wall time [s] of the closed loop (pacing included, the trajectory picture not)."""
     sim_s: float = 0.0
     frames: int = 0
     prior_map: dict[str, Any] = field(default_factory=dict)
@@ -553,6 +554,7 @@ class RunManager:
         final = "failed"
         try:
             trial = run_trial(sc, sc.seeds[0], observer=LiveObserver(run))
+            run.wall_s = time.perf_counter() - t0  # the closed loop alone, not the picture below
             run.sim_s = float(trial.truth.shape[0] * sc.dt)
             from toponav.eval.runner import RunResult
 
@@ -577,7 +579,8 @@ class RunManager:
         except Exception as err:  # a bug: the page says so, the server keeps serving
             run.error = f"internal error: {type(err).__name__}: {err}"
         finally:
-            run.wall_s = time.perf_counter() - t0
+            if final != "done":
+                run.wall_s = time.perf_counter() - t0
             shutil.rmtree(run.folder, ignore_errors=True)
             run.state = final  # last: a finished run has no folder left
 

@@ -319,7 +319,8 @@ async function startLive(run) {
       const now = performance.now();
       if (!state.stats.frames) state.stats.first = now;
       state.stats.frames += 1; state.stats.last = now;
-      state.frame = m; state.trail.push(m.truth);
+      state.prev = state.frame; state.prevAt = state.frameAt;
+      state.frame = m; state.frameAt = now; state.trail.push(m.truth);
       if (!state.drawing) { state.drawing = true; requestAnimationFrame(drawLive); }
     } else if (m.type === "end") { endLive(m); } else if (m.type === "error") { message($("run-message"), m.error); }
   };
@@ -333,9 +334,22 @@ function pose(g, v, p, color) {
   g.lineTo(cx + 2.2 * r * Math.cos(p[2]), cy - 2.2 * r * Math.sin(p[2])); g.stroke();
 }
 
+// The pose between the last two frames: at 1x the simulation yields 10 states a second, and the
+// view is redrawn at the display's rate, moving the robot smoothly from the one to the other.
+function between(a, b, u) {
+  if (!a || !b) return b;
+  let d = b[2] - a[2]; d = Math.atan2(Math.sin(d), Math.cos(d));
+  return [a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1]), a[2] + u * d];
+}
+
 function drawLive() {
-  state.drawing = false;
-  const f = state.frame; if (!f) return;
+  const f0 = state.frame; if (!f0) { state.drawing = false; return; }
+  const now = performance.now(), p = state.prev;
+  const span = p ? Math.max(state.frameAt - state.prevAt, 1) : 1, u = p ? Math.min((now - state.frameAt) / span, 1) : 1;
+  const f = { ...f0, truth: between(p && p.truth, f0.truth, u), estimate: between(p && p.estimate, f0.estimate, u) };
+  state.draws = (state.draws || 0) + 1;
+  const running = state.ws && state.ws.readyState === 1 && u < 1;
+  if (running) requestAnimationFrame(drawLive); else state.drawing = false;
   const m = state.liveMap, w = state.liveWorld;
   let g = m.clear();
   g.fillStyle = "#0a8a3a"; g.font = "11px sans-serif";
