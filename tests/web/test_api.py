@@ -150,6 +150,8 @@ def test_run_over_websocket(client, tmp_path):
     assert end["state"] == "done", end
     assert len(frames) >= 2 and frames[-1]["t"] > frames[0]["t"]
     assert {"truth", "scan", "particles", "estimate"} <= set(frames[-1])
+    scan = np.array(frames[-1]["scan"]).reshape(-1, 2) / 100.0  # whole centimetres, world frame
+    assert len(scan) > 10 and np.all(np.hypot(*(scan - frames[-1]["truth"][:2]).T) < 10.5)
     assert len(end["records"]) == 1 and end["summary"]["tasks"] == 1
     png = client.get(end["trajectory"])
     assert png.status_code == 200 and png.content[:4] == b"\x89PNG"

@@ -9,6 +9,7 @@ on the command line. Routes:
 - ``POST /api/runs`` (JSON) -> 201 ``{id, websocket, ...}``; ``GET /api/runs/{id}``;
   ``POST /api/runs/{id}/stop``; ``GET /api/runs/{id}/trajectory.png|scenario.yaml|scenario.zip``;
   ``WS /api/runs/{id}/ws``: frames ``{"type": "frame", t, truth, estimate, scan, particles, path, ...}``
+  (``scan``, ``particles`` and ``path`` as flat lists of whole centimetres ``[x0, y0, x1, y1, ...]``)
   then ``{"type": "end", ...run}``; the page sends ``{"speed": S}`` or ``{"stop": true}``.
 """
 
@@ -224,22 +225,34 @@ def create_app(max_runs: int = 2, work_root: Path | None = None) -> FastAPI:
                     await websocket.send_json({"type": "error", "error": str(err)})
 
         listener = asyncio.create_task(listen())
+        loop = asyncio.get_running_loop()
+        news = asyncio.Event()
+
+        def wake() -> None:  # called from the run's thread
+            with contextlib.suppress(RuntimeError):  # the loop closed meanwhile
+                loop.call_soon_threadsafe(news.set)
+
+        run.watch(wake)
         last = 0
         try:
             while True:
+                news.clear()  # before looking: a frame published after the look sets it again
                 seq, frame = run.latest()
                 if seq != last and frame is not None:
                     last = seq
                     await websocket.send_json({**frame, "speed": run.speed, "state": run.state})
-                elif run.finished:
+                    continue
+                if run.finished:
                     await websocket.send_json({"type": "end", **run.info()})
                     break
                 if listener.done():
                     break
-                await asyncio.sleep(0.01)
+                with contextlib.suppress(TimeoutError):
+                    await asyncio.wait_for(news.wait(), timeout=0.25)
         except (WebSocketDisconnect, RuntimeError):
             pass
         finally:
+            run.unwatch(wake)
             if not run.finished:  # the page went away (its tab closed): its run ends with it
                 run.stop_requested = True
             listener.cancel()

@@ -292,6 +292,12 @@ def _rounded(a: np.ndarray, nd: int = 2) -> list:
     return np.round(np.asarray(a, dtype=np.float64), nd).tolist()
 
 
+def _flat_cm(xy: np.ndarray) -> list[int]:
+    """``(N, 2)`` points [m] as a flat list of whole centimetres ``[x0, y0, x1, y1, ...]``: what a
+    frame carries for its many points (integers are cheap to encode and to send)."""
+    return np.rint(np.asarray(xy, dtype=np.float64)[:, :2] * 100.0).astype(np.int64).ravel().tolist()
+
+
 class LiveObserver(TrialObserver):
     """Keeps the latest view of a running trial for the page and paces the run to its speed-up."""
 
@@ -331,17 +337,17 @@ class LiveObserver(TrialObserver):
         if scan is not None:
             pts = scan.endpoints(FRAME_BEAMS)
             c, s = math.cos(v.truth[2]), math.sin(v.truth[2])
-            out["scan"] = _rounded(pts @ np.array([[c, s], [-s, c]]) + v.truth[:2])
+            out["scan"] = _flat_cm(pts @ np.array([[c, s], [-s, c]]) + v.truth[:2])
         parts = tel.get("particles")
         if parts is not None and len(parts):
             p = np.asarray(parts)
             idx = np.linspace(0, len(p) - 1, min(len(p), FRAME_PARTICLES)).round().astype(int)
-            out["particles"] = _rounded(p[idx, :2])
+            out["particles"] = _flat_cm(p[idx, :2])
         path = tel.get("path")
         if path is not None and len(path) > 1:
             if id(path) != self._path_id:
                 self._path_id = id(path)
-                self._path = _rounded(np.asarray(path)[:, :2])
+                self._path = _flat_cm(np.asarray(path)[:, :2])
             out["path"] = self._path
         return out
 
@@ -376,12 +382,26 @@ class LiveRun:
     world_png: bytes = b""
     lock: threading.Lock = field(default_factory=threading.Lock)
     thread: threading.Thread | None = None
+    watchers: list = field(default_factory=list)
 
     def publish(self, frame: dict[str, Any]) -> None:
         with self.lock:
             self.seq += 1
             self.frames += 1
             self.frame = frame
+            watchers = list(self.watchers)
+        for wake in watchers:
+            wake()
+
+    def watch(self, wake) -> None:
+        """Call ``wake()`` (from the run's thread) on every new frame and at the end."""
+        with self.lock:
+            self.watchers.append(wake)
+
+    def unwatch(self, wake) -> None:
+        with self.lock:
+            if wake in self.watchers:
+                self.watchers.remove(wake)
 
     def latest(self) -> tuple[int, dict[str, Any] | None]:
         with self.lock:
@@ -583,6 +603,10 @@ class RunManager:
                 run.wall_s = time.perf_counter() - t0
             shutil.rmtree(run.folder, ignore_errors=True)
             run.state = final  # last: a finished run has no folder left
+            with run.lock:
+                watchers = list(run.watchers)
+            for wake in watchers:
+                wake()
 
     def stop(self, run_id: str) -> LiveRun:
         run = self.get(run_id)

@@ -317,6 +317,7 @@ async function startLive(run) {
     const m = JSON.parse(ev.data);
     if (m.type === "frame") {
       const now = performance.now();
+      for (const k of ["scan", "particles", "path"]) if (m[k]) m[k] = pairs(m[k]);
       if (!state.stats.frames) state.stats.first = now;
       state.stats.frames += 1; state.stats.last = now;
       state.prev = state.frame; state.prevAt = state.frameAt;
@@ -332,6 +333,13 @@ function pose(g, v, p, color) {
   g.fillStyle = color; g.beginPath(); g.arc(cx, cy, r, 0, 7); g.fill();
   g.strokeStyle = color; g.lineWidth = 2; g.beginPath(); g.moveTo(cx, cy);
   g.lineTo(cx + 2.2 * r * Math.cos(p[2]), cy - 2.2 * r * Math.sin(p[2])); g.stroke();
+}
+
+// Flat whole centimetres [x0, y0, x1, y1, ...] -> [[x, y], ...] in metres.
+function pairs(flat) {
+  const out = new Array(flat.length >> 1);
+  for (let i = 0; i < out.length; i++) out[i] = [flat[2 * i] / 100, flat[2 * i + 1] / 100];
+  return out;
 }
 
 // The pose between the last two frames: at 1x the simulation yields 10 states a second, and the
