@@ -113,6 +113,8 @@ def main() -> int:
         "plain_wall_s": round(statistics.median(plain), 3),
         "watched_wall_s": round(statistics.median(live), 3),
         "slowdown": round(statistics.median(live) / statistics.median(plain) - 1.0, 3),
+        "plain_wall_s_all": [round(v, 3) for v in plain],
+        "watched_wall_s_all": [round(v, 3) for v in live],
         "updates_per_s": per_speed,
         "repeats": args.repeats,
     }
