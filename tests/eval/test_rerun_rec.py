@@ -108,3 +108,23 @@ def test_log_localize_rerun(tmp_path, capsys):
     for name in ("/map/m/estimate", "/map/m/scan", "/map/m/particles", "/map/m/truth", "/error_m"):
         assert ents[name]["rows"] == 20, name
     assert ents["/map/map"]["static"]
+
+
+def test_recording_appears_whole_or_not_at_all(tmp_path):
+    from toponav.eval.rerun_rec import RerunLog
+
+    out = tmp_path / "a.rrd"
+    out.write_bytes(b"old")
+    rec = RerunLog(out)
+    rec.set_time(0.0, 0)
+    rec.log("x", rec.rr.Scalars(1.0))
+    assert out.read_bytes() == b"old"  # still the old file while recording
+    rec.abort()
+    assert out.read_bytes() == b"old" and sorted(p.name for p in tmp_path.iterdir()) == ["a.rrd"]
+    rec = RerunLog(out)
+    for k in range(3):
+        rec.set_time(0.1 * k, k)
+        rec.log("x", rec.rr.Scalars(float(k)))
+    rec.close()
+    assert read_entities(out)["/x"]["rows"] == 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.rrd"]

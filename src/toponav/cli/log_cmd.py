@@ -505,16 +505,21 @@ def localize_cmd(
         from toponav.eval.rerun_rec import LogRecorder, RerunLog
 
         recording = RerunLog(rerun, recording_id=f"toponav-log-{log.name}")
-    with _progress() as progress:
-        bar = progress.add_task(f"localizing {log.name}", total=len(log))
-        result = localize_log(
-            log,
-            grid,
-            cfg,
-            seed=seed,
-            progress=lambda done, total: progress.update(bar, completed=done),
-            observer=None if recording is None else LogRecorder(recording, grid),
-        )
+    try:
+        with _progress() as progress:
+            bar = progress.add_task(f"localizing {log.name}", total=len(log))
+            result = localize_log(
+                log,
+                grid,
+                cfg,
+                seed=seed,
+                progress=lambda done, total: progress.update(bar, completed=done),
+                observer=None if recording is None else LogRecorder(recording, grid),
+            )
+    except BaseException:
+        if recording is not None:
+            recording.abort()
+        raise
     if recording is not None:
         recording.close()
         console.print(f"rerun recording: {rerun}  (view it with: rerun {rerun})", markup=False)

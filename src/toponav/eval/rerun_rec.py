@@ -85,9 +85,10 @@ def _heading(pose: np.ndarray, length: float) -> np.ndarray:
 
 
 class RerunLog:
-    """A Rerun recording stream writing one file; :meth:`close` finishes it.
+    """A Rerun recording stream writing one file; :meth:`close` finishes it, :meth:`abort` drops it.
 
-    ``path`` is written atomically: the file appears whole when the recording closes.
+    The stream goes to a temporary file beside ``path`` as it is logged (nothing piles up in
+    memory), which replaces ``path`` when the recording closes: the file appears whole.
     """
 
     def __init__(self, path: str | Path, application: str = "toponav", recording_id: str | None = None) -> None:
@@ -95,6 +96,9 @@ class RerunLog:
         self.rec = self.rr.RecordingStream(application, recording_id=recording_id or str(uuid.uuid4()))
         self.rr.set_log_time_enabled(False, recording=self.rec)
         self.path = Path(path)
+        self._stack = contextlib.ExitStack()
+        tmp = self._stack.enter_context(atomic_path(self.path))
+        self.rec.save(str(tmp))
 
     def log(self, entity: str, *items, static: bool = False) -> None:
         self.rec.log(entity, *items, static=static)
@@ -130,11 +134,15 @@ class RerunLog:
         self.log(entity, self.rr.Points2D(p[:, :2], radii=0.05, colors=[[30, 120, 230]]))
 
     def close(self) -> None:
-        """Write the file (atomically) and end the stream."""
-        with atomic_path(self.path) as tmp:
-            self.rec.save(str(tmp))
-            self.rec.flush()
-            self.rec.disconnect()
+        """Finish the file and move it into place."""
+        self.rec.flush()
+        self.rec.disconnect()
+        self._stack.close()
+
+    def abort(self) -> None:
+        """End the stream and remove the unfinished file (``path`` stays as it was)."""
+        self.rec.disconnect()
+        self._stack.__exit__(RuntimeError, RuntimeError("recording aborted"), None)
 
 
 def _graph_strips(tm) -> tuple[np.ndarray, list[np.ndarray], list[str]]:
@@ -231,7 +239,7 @@ def scenario_recording(path: str | Path, scenario) -> Iterator[Any]:
         if ok:
             out.close()
         else:
-            out.rec.disconnect()
+            out.abort()
 
 
 class LogRecorder:
