@@ -64,6 +64,7 @@ def test_world_map_and_openapi(client):
     spec = client.get("/openapi.json").json()
     for route in ("/api/maps", "/api/runs", "/api/runs/{run_id}", "/api/maps/{map_id}/topomap"):
         assert route in spec["paths"]
+    assert "WS /api/runs/{run_id}/ws" in spec["info"]["description"]  # the WebSocket, which OpenAPI lacks
     r = client.post("/api/maps", data={"kind": "world", "world": "atlantis"})
     assert r.status_code == 400 and "unknown world 'atlantis'" in r.json()["error"]
 

@@ -69,7 +69,16 @@ def create_app(max_runs: int = 2, work_root: Path | None = None) -> FastAPI:
         finally:
             state.close()
 
-    about = "Draw or upload a map, name places, run a navigation method and watch it live."
+    about = (
+        "Draw or upload a map, name places, run a navigation method and watch it live.\n\n"
+        "**The run's WebSocket**, `WS /api/runs/{run_id}/ws` (the `websocket` of `POST /api/runs`): the server "
+        "sends frames `{\"type\": \"frame\", t, step, task, task_index, truth: [x, y, theta], estimate, scan, "
+        "particles, path, command: [v, w], speed, state}` (metres and radians; `truth` and `scan` in the world "
+        "frame, the rest in the map frame; `scan`, `particles`, `path` as flat lists of whole centimetres "
+        "`[x0, y0, x1, y1, ...]`), at most 30 a second, then one `{\"type\": \"end\", ...}` with the run's "
+        "state, records and summary. The page sends `{\"speed\": S}` (0 = as fast as possible, up to 64) or "
+        "`{\"stop\": true}`. Errors everywhere are `{\"error\": \"one line\"}` with a 4xx status."
+    )
     app = FastAPI(title="toponav", version="1", lifespan=lifespan, description=about)
     app.state.toponav = state
 
