@@ -128,3 +128,28 @@ def test_recording_appears_whole_or_not_at_all(tmp_path):
     rec.close()
     assert read_entities(out)["/x"]["rows"] == 3
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.rrd"]
+
+
+def test_graph_of_the_method_is_recorded(scenario_dir, tmp_path):
+    from types import SimpleNamespace
+
+    from toponav.eval.rerun_rec import RerunLog, TrialRecorder
+    from toponav.topology.graph import TopoMap
+
+    folder, write = scenario_dir
+    sc = load_scenario(write(SHORT))
+    tm = TopoMap()
+    tm.add_node("n0", pose=(1.0, 1.0, 0.0), kind="junction")
+    tm.add_node("n1", pose=(4.0, 1.0, 0.0), kind="room")
+    tm.add_node("n2", pose=(4.0, 3.0, 0.0), kind="room")
+    tm.add_edge("n0", "n1")
+    tm.add_edge("n1", "n2")
+    out = tmp_path / "g.rrd"
+    log = RerunLog(out)
+    TrialRecorder(log, 7).on_start(sc, 7, None, SimpleNamespace(topomap=tm))
+    log.close()
+    ents = read_entities(out)
+    nodes = ents["/seed7/map/m/graph/nodes"]
+    assert nodes["static"] and "Points2D:labels" in nodes["components"]
+    assert "LineStrips2D:strips" in ents["/seed7/map/m/graph/edges"]["components"]
+    assert ents["/seed7/map/m/places"]["static"] and ents["/seed7/world/map"]["static"]

@@ -124,6 +124,14 @@ def test_draw_sketch_name_places_and_watch_the_sketch_method(page, tmp_path):
         pg.fill("#place-name", name)
         pg.press("#place-name", "Enter")
     assert pg.locator("#place-list li").count() == 3
+    # one place too many, deleted again
+    pg.mouse.click(view["x"] + 440, view["y"] + 400)
+    pg.fill("#place-name", "extra")
+    pg.press("#place-name", "Enter")
+    assert pg.locator("#place-list li").count() == 4
+    pg.click("#place-list button[data-place=extra]")
+    assert pg.locator("#place-list li").count() == 3
+    assert pg.evaluate("Object.keys(window.toponav.places).sort()") == sorted(PLACES)
     # drag a place a little: it moves
     before = pg.evaluate("window.toponav.places['corridor-northeast'].slice()")
     px, py = PLACES["corridor-northeast"]
