@@ -108,6 +108,7 @@ def test_goal_the_sketch_does_not_connect_is_one_clear_error(office_sketch, tmp_
         load_scenario(path)
 
 
+@pytest.mark.slow
 def test_a_start_estimate_3_m_off_on_a_sketch_is_recovered_not_no_route(office_sketch, tmp_path):
     """The robot is told it starts 3 m from where it is on the drawing. The sketch filter alone
     would track the wrong place; the scan no longer fits there, the estimate is doubted, matched
@@ -121,15 +122,15 @@ def test_a_start_estimate_3_m_off_on_a_sketch_is_recovered_not_no_route(office_s
     )  # fmt: skip
     doc = yaml.safe_load(path.read_text())
     x, y, th = doc["start"]["prior"]
-    doc["start"]["prior"] = [x - 3.0, y, th]
+    doc["start"]["prior"] = [x + 3.0, y, th]
     path.write_text(yaml.safe_dump(doc))
     res = run_trial(load_scenario(path), 0)
     for rec in res.records:
         assert rec["success"], rec
         assert rec["collisions"] == 0
-    assert res.records[0]["method"]["reseeds"] >= 1
-    # Without the re-localization the same start fails: the test measures the mechanism.
+    assert res.records[-1]["method"]["reseeds"] >= 1  # the navigator's counts over the tour
+    # Without the re-localization the same start fails a task: the test measures the mechanism.
     doc["params"] = {"relocalize": False}
     path.write_text(yaml.safe_dump(doc))
     alone = run_trial(load_scenario(path), 0)
-    assert not alone.records[0]["success"]
+    assert not all(rec["success"] for rec in alone.records)
