@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from toponav.core.errors import ConfigError
-from toponav.core.se2 import compose, inverse, transform_points, wrap_angle
+from toponav.core.se2 import compose, inverse, near, transform_points, wrap_angle
 from toponav.core.types import LaserScan
 from toponav.localization import _global_match_kernels as K
 from toponav.localization.field_scoring import likelihood_table, score_field
@@ -333,8 +333,11 @@ class KeyframeEvidence:
         local_resolution: float = 0.05,
         min_overlap: float = 0.45,
     ) -> None:
-        if size < 1 or max_beams < 1 or local_keyframes < 1 or not (
-            max_range > 0 and min_move >= 0 and min_turn >= 0 and local_resolution > 0
+        if (
+            size < 1
+            or max_beams < 1
+            or local_keyframes < 1
+            or not (max_range > 0 and min_move >= 0 and min_turn >= 0 and local_resolution > 0)
         ):
             raise ConfigError(
                 "KeyframeEvidence needs size, max_beams, local_keyframes >= 1, max_range, local_resolution > 0 "
@@ -425,6 +428,46 @@ class KeyframeEvidence:
         inv_ref = inverse(ref)
         items = list(self._items)[-last:] if last else list(self._items)
         return np.concatenate([transform_points(compose(inv_ref, it[k]), it[1]) for it in items], axis=0)
+
+
+class MatchConfirmation:
+    """Counts consecutive unique global matches that agree with each other once the earlier one
+    is carried along by the odometry (within ``dxy`` [m] and ``dth`` [rad]): one view can look
+    unique by accident, a stretch of driving rarely does.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> c = MatchConfirmation()
+    >>> c.add(np.array([1.0, 2.0, 0.0]), np.zeros(3))
+    1
+    >>> c.add(np.array([1.5, 2.0, 0.0]), np.array([0.5, 0.0, 0.0]))  # driven 0.5 m ahead: agrees
+    2
+    >>> c.add(np.array([9.0, 2.0, 0.0]), np.array([1.0, 0.0, 0.0]))  # elsewhere: counts from 1
+    1
+    """
+
+    def __init__(self, dxy: float = 0.5, dth: float = 0.3) -> None:
+        self.dxy = float(dxy)
+        self.dth = float(dth)
+        self.count = 0
+        self._last: tuple[np.ndarray, np.ndarray] | None = None
+
+    def reset(self) -> None:
+        self.count = 0
+        self._last = None
+
+    def add(self, pose, odom) -> int:
+        """A unique match at ``pose`` ``(3,)``, made at odometry pose ``odom``; the count so far."""
+        pose = np.asarray(pose, dtype=np.float64).reshape(3).copy()
+        odom = np.asarray(odom, dtype=np.float64).reshape(3).copy()
+        if self.count and self._last is not None:
+            carried = compose(self._last[0], compose(inverse(self._last[1]), odom))
+            self.count = self.count + 1 if near(carried, pose, self.dxy, self.dth) else 1
+        else:
+            self.count = 1
+        self._last = (pose, odom)
+        return self.count
 
 
 def _points_grid(points: np.ndarray, resolution: float, margin: float) -> OccupancyGrid:

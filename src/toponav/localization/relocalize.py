@@ -46,10 +46,10 @@ from typing import NamedTuple
 import numpy as np
 
 from toponav.core.errors import ConfigError
-from toponav.core.se2 import compose, inverse, near
+from toponav.core.se2 import near
 from toponav.core.types import LaserScan
 from toponav.localization.confidence import LocalizerState
-from toponav.localization.global_match import GlobalMatch, GlobalMatcher, KeyframeEvidence
+from toponav.localization.global_match import GlobalMatch, GlobalMatcher, KeyframeEvidence, MatchConfirmation
 from toponav.localization.mcl import MonteCarloLocalizer
 
 
@@ -195,8 +195,7 @@ class Relocalizer:
         self.evidence = KeyframeEvidence(size=self.config.match_keyframes)
         self.last_match: GlobalMatch | None = None
         self._odom: np.ndarray | None = None
-        self._confirmed = 0
-        self._pending: tuple[np.ndarray, np.ndarray] | None = None
+        self._confirm = MatchConfirmation()
         self.doubt = False
         self.cloud_fit = float("nan")
         self.n_matches = 0
@@ -273,17 +272,11 @@ class Relocalizer:
         self.last_match = m
         self.n_matches += 1
         if not m.unique or m.pose is None:
-            self._confirmed = 0
+            self._confirm.reset()
             return False
-        if self._confirmed and self._pending is not None:
-            carried = compose(self._pending[0], compose(inverse(self._pending[1]), self._odom))
-            self._confirmed = self._confirmed + 1 if near(carried, m.pose, 0.5, 0.3) else 1
-        else:
-            self._confirmed = 1
-        self._pending = (m.pose.copy(), self._odom.copy())
-        if self._confirmed < cfg.match_confirmations:
+        if self._confirm.add(m.pose, self._odom) < cfg.match_confirmations:
             return False
-        self._confirmed = 0
+        self._confirm.reset()
         self.mcl.init_pose(m.pose, np.asarray(cfg.match_std), cfg.tracking_particles)
         self._begin(t, global_=False)
         self._reseed_t = None
@@ -385,4 +378,3 @@ class Relocalizer:
             )
         self._begin(t, global_=global_)
         self.events.append(RelocEvent(t, "reseed_global" if global_ else "reseed_local"))
-

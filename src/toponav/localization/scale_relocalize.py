@@ -49,10 +49,10 @@ from typing import NamedTuple
 import numpy as np
 
 from toponav.core.errors import ConfigError
-from toponav.core.se2 import compose, inverse, near
+from toponav.core.se2 import near
 from toponav.core.types import LaserScan
 from toponav.localization.confidence import LocalizerState
-from toponav.localization.global_match import GlobalMatchConfig, GlobalMatcher, KeyframeEvidence
+from toponav.localization.global_match import GlobalMatchConfig, GlobalMatcher, KeyframeEvidence, MatchConfirmation
 from toponav.localization.scale_mcl import ScaleMCL, scale_scan
 
 #: The matcher's settings on a drawing: a drawn wall is a stroke that stands for the wall only
@@ -251,8 +251,7 @@ class ScaleRelocalizer:
         self.n_matches = 0
         self._tries = 0
         self._lost_run = 0
-        self._pending: tuple[np.ndarray, np.ndarray, float] | None = None
-        self._confirmed = 0
+        self._confirm = MatchConfirmation()
         self._odom: np.ndarray | None = None
         self._scan: LaserScan | None = None
         self.cloud_fit = float("nan")
@@ -303,8 +302,7 @@ class ScaleRelocalizer:
             return
         self.doubting = True
         self._tries = 0
-        self._confirmed = 0
-        self._pending = None
+        self._confirm.reset()
         self.events.append(ScaleRelocEvent(float(t), "doubt", reason))
 
     # -- matching ---------------------------------------------------------------------------
@@ -331,17 +329,11 @@ class ScaleRelocalizer:
                 self.doubting = False
                 self.events.append(ScaleRelocEvent(float(t), "confirmed"))
                 return False
-            if self._confirmed and self._pending is not None:
-                carried = compose(self._pending[0], compose(inverse(self._pending[1]), self._odom))
-                self._confirmed = self._confirmed + 1 if near(carried, m.pose, 0.5, 0.3) else 1
-            else:
-                self._confirmed = 1
-            self._pending = (m.pose.copy(), self._odom.copy(), m.scale)
-            if self._confirmed >= cfg.confirmations:
+            if self._confirm.add(m.pose, self._odom) >= cfg.confirmations:
                 self._reseed(t, m)
                 reseeded = True
         else:
-            self._confirmed = 0
+            self._confirm.reset()
         if self.doubting and self._tries >= cfg.max_tries:
             self.doubting = False
             self.events.append(ScaleRelocEvent(float(t), "gave_up"))
@@ -358,7 +350,6 @@ class ScaleRelocalizer:
         self.mcl.init_pose(m.pose, cfg.match_std, scales=(a, b), scale_std=cfg.scale_std, free_only=True,
                            keep_scale_memory=True)  # fmt: skip
         self.doubting = False
-        self._confirmed = 0
-        self._pending = None
+        self._confirm.reset()
         self._lost_run = 0
         self.events.append(ScaleRelocEvent(float(t), "reseed"))
