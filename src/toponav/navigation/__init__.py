@@ -15,6 +15,7 @@ from toponav.navigation.base import (
 )
 from toponav.navigation.metric import MetricConfig, MetricNavigator
 from toponav.navigation.place_graph import PlaceGraphConfig, PlaceGraphNavigator
+from toponav.navigation.qualitative import QualitativeConfig, QualitativeNavigator
 from toponav.navigation.sketch import SketchConfig, SketchNavigator
 from toponav.navigation.topometric import TopometricConfig, TopometricNavigator
 
@@ -27,6 +28,8 @@ __all__ = [
     "PlaceGraphConfig",
     "PlaceGraphNavigator",
     "Prior",
+    "QualitativeConfig",
+    "QualitativeNavigator",
     "SketchConfig",
     "SketchNavigator",
     "StartHint",

@@ -99,8 +99,8 @@ class BowDatabase:
         self._index = (indptr, frame[order].astype(np.int32), wts[order].astype(np.float32), idf)
         return self._index
 
-    def query_words(self, words: np.ndarray, k: int = 5) -> QueryResult:
-        """Top ``k`` frames for a query given by word ids; scores are cosines in [0, 1]."""
+    def scores_words(self, words: np.ndarray) -> np.ndarray:
+        """``(N,)`` float32 cosine scores in [0, 1] of every frame for a query given by word ids."""
         if len(self) == 0:
             raise ConfigError("query on an empty database")
         indptr, frames, wts, idf = self._index if self._index is not None else self._build()
@@ -109,8 +109,11 @@ class BowDatabase:
         nq = float(np.sqrt(np.sum(q.astype(np.float64) ** 2)))
         q = (q / max(nq, 1e-12)).astype(np.float32)
         keep = q > 0.0  # words in every frame (idf 0) cannot change a score; skip their long postings
-        s = _score(indptr, frames, wts, u[keep], q[keep], len(self))
-        return top_k(s, k)
+        return _score(indptr, frames, wts, u[keep], q[keep], len(self))
+
+    def query_words(self, words: np.ndarray, k: int = 5) -> QueryResult:
+        """Top ``k`` frames for a query given by word ids; scores are cosines in [0, 1]."""
+        return top_k(self.scores_words(words), k)
 
     def query(self, descriptors: np.ndarray, k: int = 5) -> QueryResult:
         """Top ``k`` frames for a query frame's descriptors ``(n, D)``."""

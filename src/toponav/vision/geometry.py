@@ -6,7 +6,16 @@ unknowns, so two point pairs fix it: with points as complex numbers,
 draws pairs of matches, scores each hypothesis by its inliers (reprojection
 error below a threshold) and refits the best on its inliers by least
 squares. This is the image-plane motion the qualitative-localization method
-verifies loop closures with; its x translation converts to a heading change.
+verifies loop closures with.
+
+A heading change is not ``Similarity.tx``: the fitted translation is that
+of the image origin (the top-left corner), so any scale or rotation about
+the image centre moves it (8-43 deg of error as a heading on simulated
+closures). :meth:`Similarity.shift_at` gives the displacement of a chosen
+point (the image centre), and :func:`median_column_shift` the median x shift
+of the inlier pairs, which is what the qualitative-localization method turns
+into a heading change (:func:`heading_change` does it through the features'
+bearings, for any camera model).
 
 On a panorama the x axis wraps: give ``wrap_width`` and x differences are
 taken modulo the image width. A wrapped similarity only makes sense near
@@ -85,6 +94,55 @@ class Similarity:
     def apply(self, p: np.ndarray) -> np.ndarray:
         """Map points ``(N, 2)``."""
         return np.asarray(p, dtype=np.float64) @ self.matrix[:, :2].T + self.matrix[:, 2]
+
+    def shift_at(self, x: float, y: float) -> tuple[float, float]:
+        """Displacement ``(dx, dy)`` [px] of the point ``(x, y)``: ``apply(p) - p``.
+
+        At the image centre this is the image motion a pure camera rotation
+        about the vertical axis makes (``tx`` is the shift of the corner ``(0, 0)``).
+        """
+        q = self.apply(np.array([[x, y]], dtype=np.float64))[0]
+        return float(q[0] - x), float(q[1] - y)
+
+
+def median_column_shift(
+    p: np.ndarray, q: np.ndarray, inliers: np.ndarray, *, wrap_width: float | None = None
+) -> float:
+    """Median x shift ``q.x - p.x`` [px] over the ``inliers`` ``(N,)`` of matched points ``p``, ``q`` ``(N, 2)``.
+
+    With ``wrap_width`` the shifts are wrapped to ``[-w/2, w/2)``. NaN without inliers.
+    """
+    p = np.asarray(p, dtype=np.float64)
+    q = np.asarray(q, dtype=np.float64)
+    m = np.asarray(inliers, dtype=bool)
+    if p.shape != q.shape or p.ndim != 2 or m.shape != (p.shape[0],):
+        raise ConfigError(f"p, q must be (N, 2) and inliers (N,), got {p.shape}, {q.shape}, {m.shape}")
+    if not m.any():
+        return float("nan")
+    dx = q[m, 0] - p[m, 0]
+    if wrap_width is not None:
+        dx = (dx + wrap_width / 2.0) % wrap_width - wrap_width / 2.0
+    return float(np.median(dx))
+
+
+def heading_change(bearing_map: np.ndarray, bearing_live: np.ndarray, inliers: np.ndarray) -> float:
+    """Heading of the live view relative to the map view [rad], from the inlier pairs' bearings.
+
+    A landmark at bearing ``b`` in the map image appears at ``b - delta`` when
+    the robot has turned by ``delta`` (counter-clockwise positive); the
+    estimate is the median of ``b_map - b_live`` over the inliers, wrapped to
+    [-pi, pi). This is the median column shift converted through the camera
+    model, so it holds for a panorama and a pinhole alike. NaN without inliers.
+    """
+    bm = np.asarray(bearing_map, dtype=np.float64)
+    bl = np.asarray(bearing_live, dtype=np.float64)
+    m = np.asarray(inliers, dtype=bool)
+    if bm.shape != bl.shape or m.shape != bm.shape:
+        raise ConfigError(f"bearings and inliers must have one shape, got {bm.shape}, {bl.shape}, {m.shape}")
+    if not m.any():
+        return float("nan")
+    d = (bm[m] - bl[m] + np.pi) % (2 * np.pi) - np.pi
+    return float(np.median(d))
 
 
 def _wrap_dx(z: np.ndarray, w: float | None) -> np.ndarray:
