@@ -34,6 +34,7 @@ comparison).
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -196,6 +197,9 @@ class QualitativeNavigator(Navigator):
         self._status = NavStatus.running()
         self._task_images = 0
         self._task_closures = 0
+        self._task_seconds = 0.0
+        self._step_closure = -1.0
+        self._step_processed = 0.0
         self._watch.reset()
         if goal.name is not None:
             if goal.name not in self.map.names:
@@ -248,12 +252,18 @@ class QualitativeNavigator(Navigator):
             self._need_plan = False
             if self._status.done:
                 return Command()
+        self._step_closure = -1.0
+        self._step_processed = 0.0
         if obs.image is not None and self.loc.due(obs.odom):
+            t0 = time.perf_counter()
             cl = self.loc.observe(obs.odom, obs.image)
+            self._task_seconds += time.perf_counter() - t0
             self._task_images += 1
+            self._step_processed = 1.0
             if cl is not None:
                 self._task_closures += 1
                 self._closures_total += 1
+                self._step_closure = float(cl.node)
         pose = self.loc.estimate(obs.odom)
         self._pose = pose
         if len(self.path) == 0:
@@ -312,12 +322,19 @@ class QualitativeNavigator(Navigator):
             "images": float(n),
             "closures": float(self._task_closures),
             "closure_rate": float(self._task_closures / n) if n else 0.0,
+            "ms_per_image": 1e3 * self._task_seconds / n if n else 0.0,
             "route_nodes": float(len(getattr(self, "route_nodes", []))),
             "route_length_m": float(self.path_s[-1]) if getattr(self, "path_s", None) is not None else 0.0,
         }
 
     def trace(self) -> dict[str, float]:
-        return {"closures": float(self._closures_total)}
+        # closure_node: the map node of this step's accepted closure (-1: none); processed: an image was
+        # processed this step (the loop-closure benchmark scores both against the truth).
+        return {
+            "closures": float(self._closures_total),
+            "closure_node": float(getattr(self, "_step_closure", -1.0)),
+            "processed": float(getattr(self, "_step_processed", 0.0)),
+        }
 
     def telemetry(self) -> dict[str, Any]:
         if self.map is None:

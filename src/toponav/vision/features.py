@@ -251,6 +251,16 @@ def _knn_l2(q: np.ndarray, t: np.ndarray):
     return best.astype(np.int64), np.sqrt(d1), np.sqrt(second), back.astype(np.int64)
 
 
+def _knn_hamming(q: np.ndarray, t: np.ndarray):
+    """Best and second-best Hamming neighbours of every row of ``q`` in ``t`` and every ``t`` row's best in ``q``
+    (one pass over the pairs; packed bytes viewed as 64-bit words)."""
+    from toponav.vision._hamming_kernels import hamming_knn
+
+    qw = np.ascontiguousarray(q, dtype=np.uint8).view(np.uint64)
+    tw = np.ascontiguousarray(t, dtype=np.uint8).view(np.uint64)
+    return hamming_knn(qw, tw)
+
+
 def _knn(q: np.ndarray, t: np.ndarray, binary: bool):
     norm = cv2.NORM_HAMMING if binary else cv2.NORM_L2
     bf = cv2.BFMatcher(norm, crossCheck=False)
@@ -294,7 +304,9 @@ def match(a: Features, b: Features, *, ratio: float = 0.8, mutual: bool = True) 
     if len(a) == 0 or len(b) == 0:
         return Matches(empty, empty, np.zeros(0), a, b)
     back = None
-    if a.binary:
+    if a.binary and a.descriptors.shape[1] % 8 == 0:
+        best, d1, d2, back = _knn_hamming(a.descriptors, b.descriptors)
+    elif a.binary:
         best, d1, d2 = _knn(a.descriptors, b.descriptors, True)
     else:
         best, d1, d2, back = _knn_l2(a.descriptors, b.descriptors)

@@ -65,7 +65,7 @@ class LoopClosureConfig:
     gain: float = 1.5
     new_place_z: float = 2.0
     accept: float = 0.4
-    verify: int = 5
+    verify: int = 4
     ratio: float = 0.8
     ransac_threshold: float = 3.0
     ransac_iterations: int = 200
