@@ -104,7 +104,7 @@ def perf(
     tiny: Annotated[bool, typer.Option("--tiny", hidden=True, help="Toy sizes: only checks that it all runs.")] = False,
     only: Annotated[
         str | None,
-        typer.Option("--only", help="Comma-separated benchmarks: raycast,mcl,field,route,grid,sim,teach,demo."),
+        typer.Option("--only", help="Comma-separated benchmarks: raycast,mcl,field,route,grid,sim,teach,qualitative,demo."),
     ] = None,
     json_out: Annotated[Path | None, typer.Option("--json", help="Write the results here (JSON).")] = None,
     markdown: Annotated[
@@ -523,3 +523,13 @@ def realmaps(
         f" {len(doc['figures'])} failure figures; wall time {doc['wall_time_s']:.0f} s",
         highlight=False,
     )
+
+
+def _register_qualitative() -> None:
+    from toponav.cli.qualitative_cmd import posegraph, qualitative
+
+    bench_app.command("qualitative")(qualitative)
+    bench_app.command("posegraph")(posegraph)
+
+
+_register_qualitative()

@@ -339,6 +339,15 @@ def run_bench(
     js = jobs(trials, quick)
     progress(f"{len(js)} trials")
     records: list[dict[str, Any]] = []
+    partial = out / "records.jsonl"  # each trial's record as it finishes (a long run can be read before its end)
+    partial.write_text("")
+    inner = on_record
+
+    def on_record(rec: dict[str, Any]) -> None:
+        with partial.open("a") as f:
+            f.write(json.dumps({k: v for k, v in rec.items() if k != "xy"}) + "\n")
+        inner(rec)
+
     if workers <= 1:
         _init(str(world_yaml))
         for j in js:

@@ -119,7 +119,8 @@ class QualitativeMap:
     """The topo-metric map: nodes (relaxed poses, their run and frame, names), the closures, the detector
     holding every node's words and features, and the directed graph for route search.
 
-    ``topomap`` has a node ``n<k>`` per map node (``attrs``: ``run``, ``frame``, ``index``) and one-way edges
+    ``ms_per_image`` is the mapping time per node image: features, words, the filter, RANSAC (not the
+    relaxation). ``topomap`` has a node ``n<k>`` per map node (``attrs``: ``run``, ``frame``, ``index``) and one-way edges
     in the taught direction between consecutive nodes, plus two-way closure edges (``kind: closure``).
     """
 
@@ -186,10 +187,13 @@ def build_qualitative_map(
     extractor = FeatureExtractor(fcfg, geo)
     policy = EveryStep(cfg.node_distance, cfg.node_angle)
     per_run = []
+    t_features = 0.0
     for run in runs:
         choices = policy.choose(run)
         frames = np.array([c.frame for c in choices], dtype=np.int64)
+        t0 = time.perf_counter()
         per_run.append((run, choices, frames, node_features(run, frames, extractor)))
+        t_features += time.perf_counter() - t0
     if vocabulary is None:
         key = (tuple(id(r) for r in runs), fcfg, int(cfg.vocabulary_size), int(cfg.vocabulary_seed))
         vocabulary = _VOCAB_CACHE.get(key)
@@ -216,7 +220,7 @@ def build_qualitative_map(
     ez: list[np.ndarray] = []
     einfo: list[np.ndarray] = []
     closures: list[MapClosure] = []
-    t_images = 0.0
+    t_images = t_features
     n_images = 0
     for r, (run, choices, frames, feats) in enumerate(per_run):
         det.reset_belief(None)

@@ -182,7 +182,8 @@ class LoopClosureDetector:
 
     @property
     def poses(self) -> np.ndarray:
-        """``(N, 3)`` place poses in the map frame (read only)."""
+        """``(N, 3)`` place poses in the map frame."""
+        self._sync()
         return self._pose_arr
 
     def add_place(self, pose: np.ndarray, features: Features, words: np.ndarray | None = None) -> int:
@@ -192,10 +193,15 @@ class LoopClosureDetector:
         self._poses.append(np.asarray(pose, dtype=np.float64).copy())
         self._features.append(features)
         self._added_at.append(self._images)
-        self._belief = np.r_[self._belief, 0.0]
-        self._pose_arr = np.array(self._poses)
+        self._pose_arr = None  # rebuilt on the next use: adding many places stays linear
         self._tree = None
         return len(self._poses) - 1
+
+    def _sync(self) -> None:
+        if self._pose_arr is None or self._pose_arr.shape[0] != len(self._poses):
+            self._pose_arr = np.array(self._poses).reshape(-1, 3)
+        if self._belief.shape[0] != len(self._poses):
+            self._belief = np.r_[self._belief, np.zeros(len(self._poses) - self._belief.shape[0])]
 
     def set_poses(self, poses: np.ndarray) -> None:
         """Replace the place poses ``(N, 3)`` (after the map is relaxed)."""
@@ -212,6 +218,7 @@ class LoopClosureDetector:
     def reset_belief(self, pose: np.ndarray | None = None, std: float = 0.5) -> None:
         """Belief "new place" (None) or a Gaussian of ``std`` [m] around ``pose`` over the places."""
         self._odom = None
+        self._sync()
         if pose is None or len(self) == 0:
             self._belief = np.zeros(len(self))
             self._p_new = 1.0
@@ -271,6 +278,7 @@ class LoopClosureDetector:
         odom = np.asarray(odom, dtype=np.float64)
         w = self.vocabulary.assign(features.descriptors) if words is None else words
         self._images += 1
+        self._sync()
         eligible = self._eligible()
         if len(self) == 0 or not eligible.any() or len(w) == 0:
             if len(self):
