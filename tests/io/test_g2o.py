@@ -18,7 +18,11 @@ needs_data = pytest.mark.skipif(not DATA.is_dir(), reason="../shared/data/pose-g
 def test_round_trip(tmp_path):
     info = np.array([[[50.0, 1.0, 0.0], [1.0, 40.0, 0.5], [0.0, 0.5, 900.0]]] * 2)
     g = PoseGraph(
-        [[0, 0, 0], [1.0, 0.1, 0.2], [2.0, 0.3, 0.25]], [0, 1], [1, 2], [[1, 0.1, 0.2], [1, 0.2, 0.05]], info,
+        [[0, 0, 0], [1.0, 0.1, 0.2], [2.0, 0.3, 0.25]],
+        [0, 1],
+        [1, 2],
+        [[1, 0.1, 0.2], [1, 0.2, 0.05]],
+        info,
         ids=[10, 11, 12],
     )
     write_g2o(g, tmp_path / "g.g2o")

@@ -101,5 +101,6 @@ def test_bad_setups_fail_clearly(world_yaml, scenario):
         nav.reset(scenario.prior, scenario.start_hint, Goal(np.zeros(2), "kitchen"))
     with pytest.raises(ScenarioError, match="params"):
         scenario_from_model(
-            ScenarioModel.model_validate(_doc(world_yaml, ["hall-9"], params={"speed": 0})), world_yaml.parent / "s.yaml"
+            ScenarioModel.model_validate(_doc(world_yaml, ["hall-9"], params={"speed": 0})),
+            world_yaml.parent / "s.yaml",
         )

@@ -50,7 +50,9 @@ def qualitative(
     out: Annotated[Path, typer.Option("--out", help="Folder for the world and the results JSON.")] = Path(
         "toponav-bench-qualitative"
     ),
-    trials: Annotated[int | None, typer.Option("--trials", help="Seeds per row of B, C, D [default: 10; 3 quick].")] = None,
+    trials: Annotated[
+        int | None, typer.Option("--trials", help="Seeds per row of B, C, D [default: 10; 3 quick].")
+    ] = None,
     quick: Annotated[
         bool, typer.Option("--quick", help="A on the first sequence only and 3 seeds for B-D (a few minutes).")
     ] = False,
@@ -99,7 +101,9 @@ def posegraph(
     ] = None,
     backends: Annotated[str, typer.Option("--backends", help="Comma-separated: scipy, gtsam.")] = "scipy,gtsam",
     max_iterations: Annotated[int, typer.Option("--max-iterations", help="Levenberg-Marquardt iterations.")] = 1000,
-    initial: Annotated[str, typer.Option("--initial", help="Initial guess: lago or given (the file's poses).")] = "lago",
+    initial: Annotated[
+        str, typer.Option("--initial", help="Initial guess: lago or given (the file's poses).")
+    ] = "lago",
     data: Annotated[Path | None, typer.Option("--data", help="The shared data folder; default ../shared/data.")] = None,
     write: Annotated[
         Path | None, typer.Option("--write", help="Folder for the relaxed graphs (<name>-<backend>.g2o).")
@@ -116,7 +120,9 @@ def posegraph(
         if b not in ("scipy", "gtsam"):
             raise ConfigError(f"--backends: unknown back end {b!r}; known: scipy, gtsam")
     if "gtsam" in names and not gtsam_available():
-        raise ConfigError("--backends: gtsam is not installed (pip install 'toponav[pose-graph]'); use --backends scipy")
+        raise ConfigError(
+            "--backends: gtsam is not installed (pip install 'toponav[pose-graph]'); use --backends scipy"
+        )
     check_output_file(json_out, "--json")
     check_output_dir(write, "--write")
     if not files:
@@ -139,7 +145,17 @@ def posegraph(
         ref = [x["cost"] for x in rows if x["file"] == r["file"] and x["backend"] == "gtsam"]
         r["cost_vs_gtsam_pct"] = round(100.0 * (r["cost"] - ref[0]) / ref[0], 4) if ref and ref[0] > 0 else None
     t = Table(title="toponav bench posegraph")
-    for col in ("graph", "backend", "nodes", "edges", "initial cost", "final cost", "vs gtsam", "iterations", "time [s]"):
+    for col in (
+        "graph",
+        "backend",
+        "nodes",
+        "edges",
+        "initial cost",
+        "final cost",
+        "vs gtsam",
+        "iterations",
+        "time [s]",
+    ):
         t.add_column(col, justify="left" if col in ("graph", "backend") else "right")
     for r in rows:
         vs = "-" if r["cost_vs_gtsam_pct"] is None else f"{r['cost_vs_gtsam_pct']:+.3f} %"

@@ -11,13 +11,15 @@ nominal lighting (``prior: {kind: teach, route: [...]}``).
   on the run itself (the paper's Table I), scored against the true poses:
   a node is a true revisit when an earlier node (more than
   ``exclude_recent`` nodes back) lies within 0.5 m and 20 deg; a closure is
-  false when its two nodes are more than 1 m or 30 deg apart. Conditions
+  false when it puts the robot more than 1 m from where it is, or its
+  heading (the place's, turned by the image shift) more than 15 deg off. Conditions
   ``same-light``, ``daylight``, ``people``: the ``qualitative`` navigator
   replays the run's route in those conditions and every processed image is
   scored (a true revisit when a map node lies within 0.5 m and 20 deg of
   the true pose; false as above). ``missed_pct`` = missed / true revisits,
   ``false_pct`` = false / accepted closures, ``ms_per_image`` end to end
-  (ORB, words, filter, RANSAC).
+  (ORB, words, filter, RANSAC) in CPU time of the thread (the machines these
+  run on are shared; wall time there says more about the other jobs).
 - **B, the Fig. 4 replay** (:data:`REPLAY`, about 26 m, into the kitchen and
   back) with the odometry noise raised :data:`ODOM_FACTOR` times:
   ``qualitative``, the same navigator with vision off
@@ -95,7 +97,7 @@ PAPER_TABLE = [
 """The paper's Table I (new LCDS; 320 x 240 images, Xeon 3 GHz)."""
 
 REVISIT_M, REVISIT_RAD = 0.5, math.radians(20.0)
-FALSE_M, FALSE_RAD = 1.0, math.radians(30.0)
+FALSE_M, FALSE_RAD = 1.0, math.radians(15.0)
 
 
 def jobs(trials: int, quick: bool) -> list[tuple[str, str, str, str, int]]:
@@ -176,7 +178,7 @@ def mapping_closures(qmap, exclude_recent: int) -> dict[str, Any]:
     closed = np.zeros(n, dtype=bool)
     for c in qmap.closures:
         d = float(np.hypot(*(tr[c.node, :2] - tr[c.match, :2])))
-        if d > FALSE_M or float(_ang(tr[c.node, 2] - tr[c.match, 2])) > FALSE_RAD:
+        if d > FALSE_M or float(_ang(tr[c.match, 2] + c.dtheta - tr[c.node, 2])) > FALSE_RAD:
             false += 1
         else:
             closed[c.node] = True
@@ -198,6 +200,7 @@ def replay_closures(qmap, res) -> dict[str, Any]:
     nodes = run.truth[qmap.node_frame]
     proc = np.asarray(res.traces.get("processed", []), dtype=np.float64) == 1.0
     cnode = np.asarray(res.traces.get("closure_node", []), dtype=np.float64)
+    cdth = np.asarray(res.traces.get("closure_dtheta", np.zeros(len(cnode))), dtype=np.float64)
     truth = res.truth
     n_rev = missed = false = closures = 0
     for k in np.flatnonzero(proc):
@@ -208,7 +211,7 @@ def replay_closures(qmap, res) -> dict[str, Any]:
         ok = False
         if c >= 0:
             closures += 1
-            if d[c] > FALSE_M or float(_ang(nodes[c, 2] - p[2])) > FALSE_RAD:
+            if d[c] > FALSE_M or float(_ang(nodes[c, 2] + cdth[k] - p[2])) > FALSE_RAD:
                 false += 1
             else:
                 ok = True
@@ -386,5 +389,19 @@ def run_bench(
     return doc
 
 
-__all__ = ["CONDITIONS_A", "CONDITIONS_D", "METHODS_B", "PAPER_TABLE", "REPLAY", "SEQUENCES", "SHORTCUT",
-           "jobs", "mapping_closures", "replay_closures", "run_bench", "run_job", "scenario_doc", "summarize"]  # fmt: skip
+__all__ = [
+    "CONDITIONS_A",
+    "CONDITIONS_D",
+    "METHODS_B",
+    "PAPER_TABLE",
+    "REPLAY",
+    "SEQUENCES",
+    "SHORTCUT",
+    "jobs",
+    "mapping_closures",
+    "replay_closures",
+    "run_bench",
+    "run_job",
+    "scenario_doc",
+    "summarize",
+]

@@ -119,9 +119,10 @@ class QualitativeMap:
     """The topo-metric map: nodes (relaxed poses, their run and frame, names), the closures, the detector
     holding every node's words and features, and the directed graph for route search.
 
-    ``ms_per_image`` is the mapping time per node image: features, words, the filter, RANSAC (not the
-    relaxation). ``topomap`` has a node ``n<k>`` per map node (``attrs``: ``run``, ``frame``, ``index``) and one-way edges
-    in the taught direction between consecutive nodes, plus two-way closure edges (``kind: closure``).
+    ``ms_per_image`` is the mapping CPU time (of the thread) per node image: features, words, the
+    filter, RANSAC (not the relaxation). ``topomap`` has a node ``n<k>`` per map node (``attrs``:
+    ``run``, ``frame``, ``index``) and one-way edges in the taught direction between consecutive
+    nodes, plus two-way closure edges (``kind: closure``).
     """
 
     poses: np.ndarray
@@ -191,9 +192,9 @@ def build_qualitative_map(
     for run in runs:
         choices = policy.choose(run)
         frames = np.array([c.frame for c in choices], dtype=np.int64)
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         per_run.append((run, choices, frames, node_features(run, frames, extractor)))
-        t_features += time.perf_counter() - t0
+        t_features += time.thread_time() - t0
     if vocabulary is None:
         key = (tuple(id(r) for r in runs), fcfg, int(cfg.vocabulary_size), int(cfg.vocabulary_seed))
         vocabulary = _VOCAB_CACHE.get(key)
@@ -242,10 +243,10 @@ def build_qualitative_map(
                     ej.append(k)
                     ez.append(relative(poses[0], pose))
                     einfo.append(np.diag([1e-6, 1e-6, 1e-6]))
-            t0 = time.perf_counter()
+            t0 = time.thread_time()
             words = vocabulary.assign(ft.descriptors)
             dec = det.observe(odom, ft, words)
-            t_images += time.perf_counter() - t0
+            t_images += time.thread_time() - t0
             n_images += 1
             det.add_place(pose, ft, words)
             poses.append(pose)
@@ -261,9 +262,7 @@ def build_qualitative_map(
                 ej.append(k)
                 ez.append(np.array([0.0, 0.0, cl.dtheta]))
                 einfo.append(
-                    np.diag(
-                        [1 / cfg.closure_sigma_xy**2, 1 / cfg.closure_sigma_xy**2, 1 / cfg.closure_sigma_theta**2]
-                    )
+                    np.diag([1 / cfg.closure_sigma_xy**2, 1 / cfg.closure_sigma_xy**2, 1 / cfg.closure_sigma_theta**2])
                 )
                 graph = PoseGraph(np.array(poses), ei, ej, np.array(ez), np.array(einfo))
                 res = relax(graph, relax_config or RelaxConfig(initial="given"))

@@ -171,9 +171,7 @@ def _jacobian(graph: PoseGraph, poses: np.ndarray, w: np.ndarray, n_free: int) -
         data.append(blk[keep])
         rr.append(rows[keep])
         cc.append(cols[keep])
-    return sp.csc_matrix(
-        (np.concatenate(data), (np.concatenate(rr), np.concatenate(cc))), shape=(3 * m, 3 * n_free)
-    )
+    return sp.csc_matrix((np.concatenate(data), (np.concatenate(rr), np.concatenate(cc))), shape=(3 * m, 3 * n_free))
 
 
 def lago_initial(graph: PoseGraph) -> np.ndarray:
@@ -214,13 +212,14 @@ def lago_initial(graph: PoseGraph) -> np.ndarray:
     col = -np.ones(n, dtype=np.int64)
     col[free] = np.arange(free.size)
     ks = np.flatnonzero(ok)
-    rows = np.r_[ks, ks]
     cols = np.r_[col[i[ks]], col[j[ks]]]
     vals = np.r_[-np.ones(ks.size), np.ones(ks.size)]
     keep = cols >= 0
     sw = np.sqrt(wt[ks])
-    a = sp.csr_matrix((vals[keep] * np.r_[sw, sw][keep], (np.r_[np.arange(ks.size), np.arange(ks.size)][keep],
-                       cols[keep])), shape=(ks.size, free.size))
+    a = sp.csr_matrix(
+        (vals[keep] * np.r_[sw, sw][keep], (np.r_[np.arange(ks.size), np.arange(ks.size)][keep], cols[keep])),
+        shape=(ks.size, free.size),
+    )
     b = sw * (delta[ks] + np.where(col[i[ks]] < 0, th[i[ks]], 0.0) - np.where(col[j[ks]] < 0, th[j[ks]], 0.0))
     ata = (a.T @ a).tocsc()
     th_free = splu(ata, permc_spec="COLAMD").solve(a.T @ b)
@@ -263,7 +262,8 @@ def _relax_scipy(graph: PoseGraph, config: RelaxConfig) -> tuple[np.ndarray, int
     lam = float(config.lambda0)
     c = cost(graph, p)
     it = 0
-    for it in range(1, int(config.max_iterations) + 1):
+    for _ in range(int(config.max_iterations)):
+        it += 1
         r = np.einsum("kij,kj->ki", w, residuals(graph, p)).reshape(-1)
         jac = _jacobian(graph, p, w, n - 1)
         h = (jac.T @ jac).tocsc()
@@ -300,7 +300,9 @@ def _relax_gtsam(graph: PoseGraph, config: RelaxConfig) -> tuple[np.ndarray, int
     values = gtsam.Values()
     for k, pose in enumerate(graph.poses):
         values.insert(k, gtsam.Pose2(float(pose[0]), float(pose[1]), float(pose[2])))
-    g.add(gtsam.PriorFactorPose2(0, gtsam.Pose2(*map(float, graph.poses[0])), gtsam.noiseModel.Isotropic.Sigma(3, 1e-6)))
+    g.add(
+        gtsam.PriorFactorPose2(0, gtsam.Pose2(*map(float, graph.poses[0])), gtsam.noiseModel.Isotropic.Sigma(3, 1e-6))
+    )
     for a, b, z, om in zip(graph.i, graph.j, graph.measurements, graph.information):
         g.add(
             gtsam.BetweenFactorPose2(
@@ -363,4 +365,15 @@ def relax(graph: PoseGraph, config: RelaxConfig | None = None) -> RelaxResult:
     return RelaxResult(poses, c0, cost(graph, poses), it, dt, backend)
 
 
-__all__ = ["BACKENDS", "INITIALS", "RelaxConfig", "RelaxResult", "cost", "gtsam_available", "gtsam_cost", "lago_initial", "relax", "residuals"]
+__all__ = [
+    "BACKENDS",
+    "INITIALS",
+    "RelaxConfig",
+    "RelaxResult",
+    "cost",
+    "gtsam_available",
+    "gtsam_cost",
+    "lago_initial",
+    "relax",
+    "residuals",
+]

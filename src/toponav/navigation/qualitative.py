@@ -253,25 +253,25 @@ class QualitativeNavigator(Navigator):
             if self._status.done:
                 return Command()
         self._step_closure = -1.0
+        self._step_dtheta = 0.0
         self._step_processed = 0.0
         if obs.image is not None and self.loc.due(obs.odom):
-            t0 = time.perf_counter()
+            t0 = time.thread_time()  # CPU time of this thread: the figure without other jobs' share of the core
             cl = self.loc.observe(obs.odom, obs.image)
-            self._task_seconds += time.perf_counter() - t0
+            self._task_seconds += time.thread_time() - t0
             self._task_images += 1
             self._step_processed = 1.0
             if cl is not None:
                 self._task_closures += 1
                 self._closures_total += 1
                 self._step_closure = float(cl.node)
+                self._step_dtheta = float(cl.dtheta)
         pose = self.loc.estimate(obs.odom)
         self._pose = pose
         if len(self.path) == 0:
             self._status = NavStatus.failed("no_route: empty path")
             return Command()
-        if float(np.hypot(*(pose[:2] - self.path[-1]))) <= cfg.goal_tolerance or (
-            self.join_i >= len(self.path) - 1 and float(np.hypot(*(pose[:2] - self.path[-1]))) <= 2 * cfg.goal_tolerance
-        ):
+        if float(np.hypot(*(pose[:2] - self.path[-1]))) <= cfg.goal_tolerance:
             self._status = NavStatus.succeeded()
             return Command()
         if self._watch.stuck(float(obs.t), pose[:2]):
@@ -328,11 +328,13 @@ class QualitativeNavigator(Navigator):
         }
 
     def trace(self) -> dict[str, float]:
-        # closure_node: the map node of this step's accepted closure (-1: none); processed: an image was
+        # closure_node: the map node of this step's accepted closure (-1: none), closure_dtheta its heading
+        # change; processed: an image was
         # processed this step (the loop-closure benchmark scores both against the truth).
         return {
             "closures": float(self._closures_total),
             "closure_node": float(getattr(self, "_step_closure", -1.0)),
+            "closure_dtheta": float(getattr(self, "_step_dtheta", 0.0)),
             "processed": float(getattr(self, "_step_processed", 0.0)),
         }
 

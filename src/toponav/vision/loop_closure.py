@@ -77,7 +77,15 @@ class LoopClosureConfig:
     select: str = "scale"
 
     def __post_init__(self) -> None:
-        for name in ("spread", "spread_angle", "ransac_threshold", "max_rotation", "max_log_scale", "gain", "new_place_z"):
+        for name in (
+            "spread",
+            "spread_angle",
+            "ransac_threshold",
+            "max_rotation",
+            "max_log_scale",
+            "gain",
+            "new_place_z",
+        ):
             v = getattr(self, name)
             if not (v > 0 and math.isfinite(v)):
                 raise ConfigError(f"loop closure {name} must be positive, got {v!r}")

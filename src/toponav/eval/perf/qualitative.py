@@ -54,7 +54,9 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
             det.add_place(p, det.features(i))
         k += 1
     qmap.poses = det.poses.copy()
-    loc = QualitativeLocalizer(qmap, LocalizerConfig(closure=LoopClosureConfig(exclude_recent=0)), np.random.default_rng(0))
+    loc = QualitativeLocalizer(
+        qmap, LocalizerConfig(closure=LoopClosureConfig(exclude_recent=0)), np.random.default_rng(0)
+    )
     loc.start(qmap.poses[0], again.odom[0])
     times: list[float] = []
     cpu: list[float] = []
