@@ -88,10 +88,16 @@ def qualitative(
                     bar, advance=1, description=escape(f"{r['experiment']} {r['sequence']} {r['condition']}")
                 ),
             )
+    from toponav.viz.qualitative import plot_qualitative_bench
+
+    figures = plot_qualitative_bench(doc, out)
     console.print(qualitative_table(doc))
     if json_out is not None:
         atomic_write_text(json_out, json.dumps(doc, indent=1) + "\n")
-    console.print(f"wrote {escape(str(out / 'qualitative-bench.json'))}", highlight=False)
+    console.print(
+        f"wrote {escape(str(out / 'qualitative-bench.json'))} and {', '.join(escape(p.name) for p in figures)}",
+        highlight=False,
+    )
 
 
 def posegraph(

@@ -293,6 +293,8 @@ def run_job(job: tuple[str, str, str, str, int]) -> dict[str, Any]:
     if experiment in ("B", "D") and rec["max_deviation_m"] is not None:
         rec["within_deviation"] = bool(rec["max_deviation_m"] <= MAX_DEVIATION)
     rec["xy"] = res.truth[::10, :2].round(3).tolist()
+    if sc.teach_runs and sc.teach_runs[0].truth is not None and seed == 0:
+        rec["taught_xy"] = sc.teach_runs[0].truth[::10, :2].round(3).tolist()
     return rec
 
 
@@ -348,7 +350,7 @@ def run_bench(
 
     def on_record(rec: dict[str, Any]) -> None:
         with partial.open("a") as f:
-            f.write(json.dumps({k: v for k, v in rec.items() if k != "xy"}) + "\n")
+            f.write(json.dumps({k: v for k, v in rec.items() if k not in ("xy", "taught_xy")}) + "\n")
         inner(rec)
 
     if workers <= 1:
@@ -378,7 +380,12 @@ def run_bench(
         "odometry_factor": ODOM_FACTOR,
         "paper": PAPER_TABLE,
         "results": summarize(records),
-        "records": [{k: v for k, v in r.items() if k != "xy"} for r in records],
+        "records": [{k: v for k, v in r.items() if k not in ("xy", "taught_xy")} for r in records],
+        "taught": list(
+            {
+                r["sequence"]: {"sequence": r["sequence"], "xy": r["taught_xy"]} for r in records if r.get("taught_xy")
+            }.values()
+        ),
         "trajectories": [
             {k: r[k] for k in ("experiment", "sequence", "condition", "method", "seed", "xy")}
             for r in records

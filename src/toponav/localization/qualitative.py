@@ -119,6 +119,9 @@ class QualitativeMap:
     """The topo-metric map: nodes (relaxed poses, their run and frame, names), the closures, the detector
     holding every node's words and features, and the directed graph for route search.
 
+    ``names`` maps a place to the node where its name was first typed; ``place_nodes`` to every node
+    where it was typed (a place passed again has a node per visit, each facing its own way).
+
     ``ms_per_image`` is the mapping CPU time (of the thread) per node image: features, words, the
     filter, RANSAC (not the relaxation). ``topomap`` has a node ``n<k>`` per map node (``attrs``:
     ``run``, ``frame``, ``index``) and one-way edges in the taught direction between consecutive
@@ -131,6 +134,7 @@ class QualitativeMap:
     node_run: np.ndarray
     node_frame: np.ndarray
     names: dict[str, int]
+    place_nodes: dict[str, list[int]]
     closures: list[MapClosure]
     detector: LoopClosureDetector
     topomap: TopoMap
@@ -216,6 +220,7 @@ def build_qualitative_map(
     node_run: list[int] = []
     node_frame: list[int] = []
     names: dict[str, int] = {}
+    place_nodes: dict[str, list[int]] = {}
     ei: list[int] = []
     ej: list[int] = []
     ez: list[np.ndarray] = []
@@ -253,8 +258,9 @@ def build_qualitative_map(
             odom_poses.append(odom.copy())
             node_run.append(r)
             node_frame.append(int(f))
-            if c.name is not None and c.name not in names:
-                names[c.name] = k
+            if c.name is not None:
+                names.setdefault(c.name, k)
+                place_nodes.setdefault(c.name, []).append(k)
             cl: Closure | None = dec.closure
             if cl is not None:
                 closures.append(MapClosure(k, cl.node, cl.dtheta, cl.inliers))
@@ -289,6 +295,7 @@ def build_qualitative_map(
         np.array(node_run),
         np.array(node_frame),
         names,
+        place_nodes,
         closures,
         det,
         tm,

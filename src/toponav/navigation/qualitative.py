@@ -8,7 +8,8 @@ every 0.5 m or 10 deg, Bayesian loop closures verified by 2-point RANSAC,
 graph relaxation), then for each goal:
 
 - **route**: Dijkstra over the relaxed graph from the node nearest the
-  believed pose to the goal's node. Odometry edges are one-way, in the taught
+  believed pose (facing its way) to the goal place's node of least cost (a
+  place taught on several passes has a node per pass). Odometry edges are one-way, in the taught
   direction (the robot must face the way the images were taken, the paper's
   "orientation of the robot in each node"); closure edges join places seen
   twice both ways, so a loop the teacher drove is cut short when a closure
@@ -207,10 +208,11 @@ class QualitativeNavigator(Navigator):
                     f"method 'qualitative': place {goal.name!r} was not named while teaching; taught:"
                     f" {', '.join(sorted(self.map.names))}"
                 )
-            self.goal_node = self.map.names[goal.name]
+            self.goal_nodes = list(self.map.place_nodes[goal.name])
         else:
             d = np.hypot(*(self.map.poses[:, :2] - np.asarray(goal.position)[:2]).T)
-            self.goal_node = int(np.argmin(d))
+            self.goal_nodes = [int(np.argmin(d))]
+        self.goal_node = self.goal_nodes[0]
         self._need_plan = True
         self._err_prev: float | None = None
         self._err_int = 0.0
@@ -223,12 +225,20 @@ class QualitativeNavigator(Navigator):
         # the nearest node facing roughly the robot's way (a node is a view)
         score = d + 1.0 * (dth > math.radians(60.0))
         start = int(np.argmin(score))
-        try:
-            route = plan_route(
-                self.map.topomap, self.map.node_id(start), self.map.node_id(self.goal_node), "length", heuristic=False
-            )
-        except NoRoute as err:
-            self._status = NavStatus.failed(f"no_route: {err}")
+        # the place's node of least route cost (a place passed several times has a node per visit)
+        route, last_err = None, None
+        for g in self.goal_nodes:
+            try:
+                r = plan_route(
+                    self.map.topomap, self.map.node_id(start), self.map.node_id(g), "length", heuristic=False
+                )
+            except NoRoute as err:
+                last_err = err
+                continue
+            if route is None or r.cost < route.cost:
+                route, self.goal_node = r, g
+        if route is None:
+            self._status = NavStatus.failed(f"no_route: {last_err}")
             self.path = np.zeros((0, 2))
             return
         idx = [int(n[1:]) for n in route.nodes]
