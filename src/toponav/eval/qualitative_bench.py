@@ -393,7 +393,55 @@ def run_bench(
         ],
     }
     atomic_write_text(out / "qualitative-bench.json", json.dumps(doc, indent=1))
+    tables = markdown(doc)
+    atomic_write_text(out / "qualitative-bench.md", "\n\n".join(f"### {k}\n\n{v}" for k, v in tables.items()) + "\n")
     return doc
+
+
+def _v(x, fmt: str = "{:.1f}") -> str:
+    return "-" if x is None else fmt.format(x)
+
+
+def markdown(doc: dict[str, Any]) -> dict[str, str]:
+    """Markdown tables of a results document, by experiment (``"A"`` .. ``"D"``): A beside the paper's Table I."""
+    rows = doc["results"]
+    paper = {p["sequence"]: p for p in doc.get("paper", PAPER_TABLE)}
+    out: dict[str, str] = {}
+    lines = [
+        "| sequence | condition | images | distance [m] | true closures | missed % | false % | ms / image"
+        " | paper: images / m / true | paper: missed % | paper: false % | paper: ms / image |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|",
+    ]
+    for r in (r for r in rows if r["experiment"] == "A"):
+        p = paper.get(r["sequence"], {})
+        mapping = r["condition"] == "mapping"
+        lines.append(
+            f"| {r['sequence']} | {r['condition']} | {r.get('images', '-')} | {r.get('distance_m', '-')}"
+            f" | {r.get('true_closures', '-')} | {_v(r['missed_pct'])} | {_v(r['false_pct'])} | {_v(r['ms_per_image'])}"
+            + (
+                f" | {p['images']} / {p['distance_m']} / {p['true_closures']} | {p['missed_pct']:g}"
+                f" | {p['false_pct']:g} | {p['ms_per_image']:g} |"
+                if mapping and p
+                else " | | | | |"
+            )
+        )
+    out["A"] = "\n".join(lines)
+    for e, extra in (("B", "within_deviation_rate"), ("C", "shortcut_rate"), ("D", "within_deviation_rate")):
+        head = {"within_deviation_rate": "within 0.3 m", "shortcut_rate": "shortcut taken"}[extra]
+        lines = [
+            f"| sequence | condition | method | seeds | success | {head} | max deviation [m] | closure rate"
+            " | ms / image |",
+            "|---|---|---|---:|---:|---:|---:|---:|---:|",
+        ]
+        for r in (r for r in rows if r["experiment"] == e):
+            lines.append(
+                f"| {r['sequence']} | {r['condition']} | {r['method']} | {r['trials']}"
+                f" | {_v(r['success_rate'], '{:.0%}')} | {_v(r.get(extra), '{:.0%}')}"
+                f" | {_v(r['max_deviation_m'], '{:.3f}')}"
+                f" | {_v(r.get('closure_rate'), '{:.0%}')} | {_v(r['ms_per_image'])} |"
+            )
+        out[e] = "\n".join(lines)
+    return out
 
 
 __all__ = [
@@ -406,6 +454,7 @@ __all__ = [
     "SHORTCUT",
     "jobs",
     "mapping_closures",
+    "markdown",
     "replay_closures",
     "run_bench",
     "run_job",
