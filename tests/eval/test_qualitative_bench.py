@@ -57,7 +57,7 @@ def test_summary_rows_have_the_issue_schema():
     assert c["shortcut_rate"] == 1.0 and c["closure_rate"] == 0.9
     json.dumps(rows)
     tables = qb.markdown({"results": rows})
-    assert "| museum | mapping | - | - | 25 | 4.0 | 0.0 | 9.0 | 112 / 38 / 14 | 7 | 0 | 19 |" in tables["A"]
+    assert "| museum | mapping | 98 | - | 25 | 4.0 | 0.0 | 9.0 | 112 / 38 / 14 | 7 | 0 | 19 |" in tables["A"]
     assert "| replay | odometry-x4 | metric | 2 | 50% | 50% | 0.700 |" in tables["B"]
 
 
