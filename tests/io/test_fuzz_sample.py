@@ -22,7 +22,7 @@ def fuzz():
     return mod
 
 
-PARSERS = ["ros-map", "scenario", "topomap", "geojson", "carmen", "cmu", "bag", "sketch", "floorplan"]
+PARSERS = ["ros-map", "scenario", "topomap", "geojson", "carmen", "cmu", "bag", "sketch", "floorplan", "g2o"]
 
 
 def test_every_parser_is_fuzzed(fuzz):
