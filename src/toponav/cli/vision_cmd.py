@@ -5,7 +5,7 @@
     toponav vision record SCENARIO [--every 0.5] -o DIR [--seed 0] [--offset 0.25]
                                    [--lighting NAME] [--query-lighting NAME | --no-lighting-change]
                                    [--legs N]
-    toponav vision retrieval DIR [--json OUT] [--descriptors bow,fourier,vlad]
+    toponav vision retrieval DIR [--json OUT] [--descriptors bow,fourier,vlad,c2f]
                                  [--features sift|orb] [--seed 0] [--bow-words 1000] [--vlad-words 64]
 
 ``record`` follows the scenario's route (start, then every task in order)
@@ -271,7 +271,9 @@ def record_cmd(
 def retrieval_cmd(
     folder: Annotated[Path, typer.Argument(metavar="FOLDER", help="Folder written by `toponav vision record`.")],
     json_out: Annotated[Path | None, typer.Option("--json", help="Write the results as JSON here.")] = None,
-    descriptors: Annotated[str, typer.Option(help="Comma-separated: bow, fourier, vlad.")] = "bow,fourier,vlad",
+    descriptors: Annotated[
+        str, typer.Option(help="Comma-separated: bow, fourier, vlad, c2f (VLAD shortlist re-ranked by RANSAC).")
+    ] = "bow,fourier,vlad,c2f",
     features: Annotated[Literal["sift", "orb"], typer.Option(help="Local features for BoW and VLAD.")] = "sift",
     seed: Annotated[int, typer.Option(help="Seed of the vocabularies.")] = 0,
     radius: Annotated[float, typer.Option(help="A retrieval is correct within this distance, in metres.")] = 1.0,
@@ -320,7 +322,7 @@ def retrieval_cmd(
     if camera is not None and camera.shape != ref_images[0].shape[:2]:
         camera = None
     fx = FeatureExtractor(cfg.features, camera)
-    need_local = any(n in ("bow", "vlad") for n in names)
+    need_local = any(n in ("bow", "vlad", "c2f") for n in names)
     ref_f = [fx(im) for im in ref_images] if need_local else None
     sets = []
     for q in queries:

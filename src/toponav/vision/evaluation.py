@@ -16,13 +16,16 @@ import numpy as np
 
 from toponav.core.errors import ConfigError
 from toponav.vision.bow import BowDatabase
+from toponav.vision.coarse_to_fine import CoarseToFineConfig, ImageDatabase
 from toponav.vision.features import FeatureConfig, FeatureExtractor, Features
 from toponav.vision.fourier import FourierConfig, fourier_signature
 from toponav.vision.retrieval import VectorDatabase, top1_accuracy
 from toponav.vision.vlad import VladEncoder
 from toponav.vision.vocabulary import Vocabulary
 
-DESCRIPTORS = ("bow", "fourier", "vlad")
+DESCRIPTORS = ("bow", "fourier", "vlad", "c2f")
+"""Global descriptors, and ``c2f``: the VLAD shortlist re-ranked by verified matches
+(:mod:`toponav.vision.coarse_to_fine`)."""
 
 
 @dataclass(frozen=True)
@@ -45,6 +48,8 @@ class RetrievalConfig:
         Fourier signature settings.
     radius
         A retrieval is correct within this distance [m].
+    c2f
+        The coarse-to-fine stages (its shortlist comes from VLAD with ``vlad_words`` and ``vlad_pca``).
     """
 
     features: FeatureConfig = field(default_factory=FeatureConfig)
@@ -54,6 +59,7 @@ class RetrievalConfig:
     vlad_power: float = 0.5
     fourier: FourierConfig = field(default_factory=FourierConfig)
     radius: float = 1.0
+    c2f: CoarseToFineConfig = field(default_factory=CoarseToFineConfig)
 
     def __post_init__(self) -> None:
         if int(self.bow_words) < 2 or int(self.vlad_words) < 1 or int(self.vlad_pca) < 0:
@@ -140,7 +146,7 @@ def evaluate_retrieval(
     config
         Feature and descriptor settings.
     descriptors
-        Which of ``bow``, ``fourier``, ``vlad`` to evaluate.
+        Which of ``bow``, ``fourier``, ``vlad``, ``c2f`` to evaluate.
     ref_features
         Precomputed local features of the reference frames.
     """
@@ -151,7 +157,7 @@ def evaluate_retrieval(
     if len(ref_images) < 2 or not queries or any(len(q.images) < 1 for q in queries):
         raise ConfigError("need at least two reference frames and one query frame per query drive")
     ref_xy = np.asarray(ref_xy, dtype=np.float64)[:, :2]
-    need_local = any(d in ("bow", "vlad") for d in descriptors)
+    need_local = any(d in ("bow", "vlad", "c2f") for d in descriptors)
     fx = FeatureExtractor(c.features, camera)
     if need_local:
         ref_f = ref_features if ref_features is not None else [fx(im) for im in ref_images]
@@ -175,6 +181,11 @@ def evaluate_retrieval(
             db = VectorDatabase(enc.dim)
             db.add_many(np.stack([enc(f.descriptors) for f in ref_f]))
             models[name] = (lambda f, enc=enc: enc(f.descriptors), lambda v, db=db: db.query(v, 1))
+        elif name == "c2f":
+            idb = ImageDatabase.train(ref_f, rng, words=int(c.vlad_words), pca=int(c.vlad_pca), power=c.vlad_power,
+                                      config=c.c2f)  # fmt: skip
+            fine_rng = np.random.default_rng(rng.integers(2**63))
+            models[name] = (lambda f: f, lambda f, idb=idb, r=fine_rng: idb.query(f, 1, r))
         else:
             db = VectorDatabase(c.fourier.dim)
             db.add_many(np.stack([fourier_signature(im, c.fourier) for im in ref_images]))
