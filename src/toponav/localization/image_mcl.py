@@ -15,7 +15,9 @@ frame (the teach run's odometry), on the shared
   ``kernel="gaussian"`` (the default) is ``exp(-dist^2 / 2 sigma^2)``, which
   does not keep weight on particles metres away and so converges to
   decimetres. A front camera sees only what is ahead, so an image also
-  votes by heading: ``exp(-dtheta^2 / 2 sigma_theta^2)``. A floor
+  votes by heading: ``exp(-dtheta^2 / 2 sigma_theta^2)`` against the image's
+  heading turned by the median bearing change of the verified matches (the
+  view's heading relative to the image's). A floor
   ``floor`` keeps every particle alive against a wrong retrieval;
 - **injection** (recovery, :meth:`ImageMCL._inject`): at each resampling
   ``inject_ratio`` of the particles are redrawn around the latest top
@@ -41,7 +43,7 @@ from toponav.localization.mcl import OdometryMotion
 from toponav.localization.particle_filter import ParticleFilter
 from toponav.localization.visual_map import VisualMap
 from toponav.vision.features import Features
-from toponav.vision.retrieval import QueryResult
+from toponav.vision.coarse_to_fine import Retrieval
 
 KERNELS = ("gaussian", "linear")
 
@@ -89,7 +91,7 @@ class ImageMCLConfig:
     top_k: int = 5
     kernel: str = "gaussian"
     sigma_xy: float = 0.5
-    sigma_theta: float = 0.35
+    sigma_theta: float = 0.1
     floor: float = 0.05
     min_similarity: float = 0.3
     inject_ratio: float = 0.05
@@ -162,18 +164,25 @@ class ImageMeasurement:
         self._rng = rng  # RANSAC's own stream: the filter's draws stay motion, resampling, hooks
         self.last: ImageObservation | None = None
 
-    def retrieve(self, features: Features) -> QueryResult:
-        return self.map.database.query(features, int(self.config.top_k), self._rng)
+    def retrieve(self, features: Features) -> Retrieval:
+        return self.map.database.retrieve(features, int(self.config.top_k), self._rng)
 
     def observe(self, features: Features) -> ImageObservation | None:
-        """The view's top retrievals, or None when the best is below ``min_similarity``."""
+        """The view's top retrievals, or None when the best is below ``min_similarity``.
+
+        Each retrieved image's pose, with its heading turned by the bearing change of its verified
+        matches, is where the view says the robot stands and faces.
+        """
         r = self.retrieve(features)
-        keep = r.scores >= self.config.min_similarity
+        keep = r.similarity >= self.config.min_similarity
         if not keep.any():
             self.last = None
             return None
         ids = r.ids[keep]
-        self.last = ImageObservation(ids, r.scores[keep].astype(np.float64), self.map.poses[ids])
+        poses = self.map.poses[ids].copy()
+        dh = np.nan_to_num(r.dheading[keep], nan=0.0)
+        poses[:, 2] = (poses[:, 2] + dh + np.pi) % (2 * np.pi) - np.pi
+        self.last = ImageObservation(ids, r.similarity[keep].astype(np.float64), poses)
         return self.last
 
     def weigh(self, particles: np.ndarray, weights: np.ndarray, obs: ImageObservation) -> np.ndarray:
@@ -230,6 +239,17 @@ class ImageMCL(ParticleFilter):
         p = np.asarray(pose, dtype=np.float64).reshape(3)
         out = p + self.rng.normal(0.0, 1.0, (self.n_particles, 3)) * np.asarray(std, dtype=np.float64)
         out[:, 2] = (out[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        self.init_particles(out)
+
+    def init_place(self, xy, std=(0.3, 0.3)) -> None:
+        """Particles around a position ``(2,)`` (or around any of ``(K, 2)``) with standard deviations ``std`` [m],
+        any heading."""
+        n = self.n_particles
+        centres = np.atleast_2d(np.asarray(xy, dtype=np.float64))[:, :2]
+        pick = self.rng.integers(0, len(centres), n)
+        out = np.empty((n, 3))
+        out[:, :2] = centres[pick] + self.rng.normal(0.0, 1.0, (n, 2)) * np.asarray(std)
+        out[:, 2] = self.rng.uniform(-np.pi, np.pi, n)
         self.init_particles(out)
 
     def _start(self) -> None:

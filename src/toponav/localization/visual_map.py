@@ -24,7 +24,7 @@ database: encoder, global vectors, local features).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -125,6 +125,10 @@ class VisualMap:
     def node_images(self, node_id: str) -> np.ndarray:
         """Image ids held by a node."""
         return np.flatnonzero(self.node_index == self.node_ids.index(node_id))
+
+    def place_nodes(self, name: str) -> list[str]:
+        """Node ids of every visit of a place name (``name``, ``name@2``, ...); empty when never named."""
+        return [n.id for n in self.topomap.nodes if n.name and base_name(n.name) == name]
 
     def key_image(self, node_id: str) -> int:
         """The image taken nearest the node's own frame."""
@@ -229,6 +233,35 @@ def image_frames(run: TeachRun, every: float) -> np.ndarray:
     return np.unique(np.r_[f, len(run) - 1])
 
 
+VISIT = "@"
+"""A place name typed again later in the run names a node of its own: ``name@2``, ``name@3``, ..."""
+
+
+def distinct_visits(run: TeachRun) -> TeachRun:
+    """``run`` with each repeated place name renamed ``name@k`` (its k-th visit).
+
+    The graph builder makes one node of a name; a visual map keeps one node per
+    visit instead, because the odometry of a revisit has drifted from the first
+    visit's (a node's images, taken facing another way, are another place to a
+    front camera, and the map frame of the path is the odometry's).
+    """
+    seen: dict[str, int] = {}
+    events = []
+    for e in run.events:
+        if e.kind != "place":
+            events.append(e)
+            continue
+        k = seen.get(e.value, 0) + 1
+        seen[e.value] = k
+        events.append(replace(e, value=e.value if k == 1 else f"{e.value}{VISIT}{k}"))
+    return replace(run, events=tuple(events))
+
+
+def base_name(name: str) -> str:
+    """A node's place name without its visit suffix."""
+    return name.split(VISIT, 1)[0]
+
+
 def build_visual_map(
     run: TeachRun, rng: np.random.Generator, config: VisualMapConfig | None = None, progress=None
 ) -> VisualMap:
@@ -251,6 +284,7 @@ def build_visual_map(
         A run that is too short for two nodes, or without images or features.
     """
     c = config or VisualMapConfig()
+    run = distinct_visits(run)
     frames = image_frames(run, c.image_every)
     fc = feature_config(c)
     feats: dict[int, Features] = {}
@@ -300,5 +334,5 @@ def build_visual_map(
                      run.camera)  # fmt: skip
 
 
-__all__ = ["VisualMap", "VisualMapConfig", "build_visual_map", "database_path", "feature_config", "image_frames",
+__all__ = ["VISIT", "VisualMap", "base_name", "distinct_visits", "VisualMapConfig", "build_visual_map", "database_path", "feature_config", "image_frames",
            "run_features"]  # fmt: skip

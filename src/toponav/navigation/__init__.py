@@ -13,6 +13,7 @@ from toponav.navigation.base import (
     make_navigator,
     register_navigator,
 )
+from toponav.navigation.image_mcl import ImageMCLNavConfig, ImageMCLNavigator
 from toponav.navigation.metric import MetricConfig, MetricNavigator
 from toponav.navigation.place_graph import PlaceGraphConfig, PlaceGraphNavigator
 from toponav.navigation.sketch import SketchConfig, SketchNavigator
@@ -21,6 +22,8 @@ from toponav.navigation.topometric import TopometricConfig, TopometricNavigator
 __all__ = [
     "NAVIGATORS",
     "Goal",
+    "ImageMCLNavConfig",
+    "ImageMCLNavigator",
     "MetricConfig",
     "MetricNavigator",
     "Navigator",

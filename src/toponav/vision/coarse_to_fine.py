@@ -78,14 +78,40 @@ def similarity_of(inliers: int | np.ndarray, half_inliers: float) -> np.ndarray 
     return float(out) if out.ndim == 0 else out
 
 
-def verified_matches(a: Features, b: Features, rng: np.random.Generator, config: CoarseToFineConfig) -> int:
-    """Matches between ``a`` and ``b`` that a 2D similarity explains (0 below ``ransac.min_inliers``)."""
+def verify_pair(a: Features, b: Features, rng: np.random.Generator, config: CoarseToFineConfig) -> tuple[int, float]:
+    """``(n, dbearing)``: the matches between ``a`` and ``b`` that a 2D similarity explains (0 below
+    ``ransac.min_inliers``), and the median bearing change [rad] of those inliers from ``a`` to ``b``
+    (``b``'s bearing minus ``a``'s, which for far landmarks is ``a``'s heading minus ``b``'s; NaN without
+    bearings or inliers)."""
     m = match(a, b, ratio=config.ratio, mutual=True)
     if len(m) < int(config.ransac.min_inliers):
-        return 0
+        return 0, float("nan")
     pa, pb = m.points()
     sim = ransac_similarity(pa, pb, rng, config.ransac)
-    return sim.n_inliers if sim.ok else 0
+    if not sim.ok:
+        return 0, float("nan")
+    db = m.bearing_change()[sim.inliers]
+    db = db[np.isfinite(db)]
+    return sim.n_inliers, float(np.median(db)) if db.size else float("nan")
+
+
+def verified_matches(a: Features, b: Features, rng: np.random.Generator, config: CoarseToFineConfig) -> int:
+    """Matches between ``a`` and ``b`` that a 2D similarity explains (0 below ``ransac.min_inliers``)."""
+    return verify_pair(a, b, rng, config)[0]
+
+
+@dataclass(frozen=True)
+class Retrieval:
+    """A coarse-to-fine query's answer, best first: image ids, similarities, inlier counts and the
+    bearing change [rad] of each (the query's heading minus the image's, for far landmarks; NaN unknown)."""
+
+    ids: np.ndarray
+    similarity: np.ndarray
+    inliers: np.ndarray
+    dheading: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.ids.shape[0])
 
 
 class ImageDatabase:
@@ -163,24 +189,35 @@ class ImageDatabase:
         """``(len(ids),)`` verified-match counts of the query against images ``ids``."""
         return np.array([verified_matches(query, self.features[int(i)], rng, self.config) for i in ids], np.int64)
 
-    def query(
+    def retrieve(
         self, query: Features, k: int = 1, rng: np.random.Generator | None = None, *, among: np.ndarray | None = None
-    ) -> QueryResult:
-        """The best ``k`` images, re-ranked by verified matches; ``scores`` are similarities in [0, 1).
+    ) -> Retrieval:
+        """The best ``k`` images, re-ranked by verified matches, with their similarities and bearing changes.
 
         ``rng`` draws RANSAC's samples (a fixed generator when None, so a
         query is a pure function of its inputs).
         """
         if len(query) == 0:  # a blank view: nothing to verify, every similarity is 0
             short = self.coarse(query, k, among=among)
-            return QueryResult(short.ids, np.zeros(len(short), np.float32))
+            z = np.zeros(len(short))
+            return Retrieval(short.ids, z, z.astype(np.int64), np.full(len(short), np.nan))
         rng = rng if rng is not None else np.random.default_rng(0)
         short = self.coarse(query, among=among)
-        n = self.verify(query, short.ids, rng)
-        order = np.lexsort((np.arange(len(n)), -n))  # most inliers first, then the coarse order
-        k = min(int(k), len(order))
-        sim = similarity_of(n[order[:k]], self.config.half_inliers)
-        return QueryResult(short.ids[order[:k]], np.asarray(sim, dtype=np.float32))
+        pairs = [verify_pair(query, self.features[int(i)], rng, self.config) for i in short.ids]
+        n = np.array([p[0] for p in pairs], dtype=np.int64)
+        # a far landmark in direction phi: bearing phi - theta_query in the query, phi - theta_image in the
+        # image, so the bearing change query -> image is theta_query - theta_image
+        dh = np.array([p[1] for p in pairs], dtype=np.float64)
+        order = np.lexsort((np.arange(len(n)), -n))[: int(k)]  # most inliers first, then the coarse order
+        sim = np.asarray(similarity_of(n[order], self.config.half_inliers), dtype=np.float64).reshape(-1)
+        return Retrieval(short.ids[order], sim, n[order], dh[order])
+
+    def query(
+        self, query: Features, k: int = 1, rng: np.random.Generator | None = None, *, among: np.ndarray | None = None
+    ) -> QueryResult:
+        """The best ``k`` images, re-ranked by verified matches; ``scores`` are similarities in [0, 1)."""
+        r = self.retrieve(query, k, rng, among=among)
+        return QueryResult(r.ids, r.similarity.astype(np.float32))
 
     def similarity(self, query: Features, image_id: int, rng: np.random.Generator | None = None) -> float:
         """Similarity of the query to one database image."""
@@ -244,4 +281,4 @@ class ImageDatabase:
         return cls(enc, feats, cfg, vectors=vectors)
 
 
-__all__ = ["CoarseToFineConfig", "ImageDatabase", "similarity_of", "verified_matches"]
+__all__ = ["CoarseToFineConfig", "ImageDatabase", "Retrieval", "similarity_of", "verified_matches", "verify_pair"]
