@@ -29,13 +29,13 @@ from toponav.cli.outputs import check_output_file
 from toponav.core.errors import ConfigError
 from toponav.core.textdoc import load_yaml
 
-build_app = typer.Typer(help="Build maps from priors (floor plans).", no_args_is_help=True)
+build_app = typer.Typer(help="Build maps from priors (floor plans, teach runs).", no_args_is_help=True)
 console = make_console()
 
 
 @build_app.callback()
 def _build() -> None:
-    """Build maps from priors (floor plans)."""
+    """Build maps from priors (floor plans, teach runs)."""
 
 
 def _floats(text: str, n: int, option: str) -> tuple[float, ...]:

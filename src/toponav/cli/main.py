@@ -101,6 +101,11 @@ def _add_subcommands() -> None:
     app.command("teach-import")(teach_import_cmd)
     bench_app.command("teach")(bench_teach_cmd)
 
+    from toponav.cli.image_mcl_cmd import bench_image_mcl_cmd, build_visual_cmd
+
+    build_app.command("visual")(build_visual_cmd)
+    bench_app.command("image-mcl")(bench_image_mcl_cmd)
+
 
 _add_subcommands()
 

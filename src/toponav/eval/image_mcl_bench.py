@@ -23,7 +23,7 @@ the query drive.
   (``found_within_10m``: below 0.5 m) and the errors after that.
 - **C (Fig. 7)**: navigation from the room to the far corridor end and back
   (two tasks), ``trials`` seeds, ``image-mcl`` (teach prior) and ``metric``
-  (the true world as its grid): success within ``SUCCESS_RADIUS`` (1 m),
+  (the true world as its grid): success within ``SUCCESS_RADIUS`` (0.5 m),
   collisions, the largest deviation from the taught path at its turns
   (within 1.5 m of a taught turn of more than 45 deg), and the node count
   after merging.
@@ -54,7 +54,7 @@ FRONT_CAMERA = CameraSpec(kind="pinhole", n_cameras=1, hfov_deg=60.0, width=160,
 """The front camera of the experiments (the paper's robot had one monocular camera facing forward)."""
 CAMERA_EVERY = 5
 """A frame every this many 0.1 s simulator steps (2 Hz)."""
-SUCCESS_RADIUS = 1.0
+SUCCESS_RADIUS = 0.5
 TIME_LIMIT_S = 400.0
 WORLDS: dict[str, dict[str, Any]] = {
     "office-comb": {"route": ["office-104", "corridor-east-end", "office-104"], "room": "office-104",
@@ -210,13 +210,13 @@ def scenario_doc(method: str, world: str, world_yaml: Path, run_dir: Path, place
     }
     if method == "metric":
         doc["prior"] = {"kind": "grid", "map": str(world_yaml)}
-        doc["places"] = {n: {"prior": list(places[n]), "world": list(places[n])} for n in names}
+        doc["places"] = {n: {"prior": [float(v) for v in places[n]], "world": [float(v) for v in places[n]]} for n in names}
         doc["robot"] = {"radius": 0.25}
     else:
         cam = {k: v for k, v in FRONT_CAMERA.__dict__.items() if k in ("kind", "n_cameras", "hfov_deg", "width",
                                                                        "height")}  # fmt: skip
         doc["prior"] = {"kind": "teach", "run": str(run_dir)}
-        doc["places"] = {n: {"world": list(places[n])} for n in names}
+        doc["places"] = {n: {"world": [float(v) for v in places[n]]} for n in names}
         doc["robot"] = {"radius": 0.25, "camera": {**cam, "every": CAMERA_EVERY}}
     return doc
 

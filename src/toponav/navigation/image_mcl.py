@@ -14,7 +14,9 @@ teacher drove it and ``reverse_cost`` times that against it (a front camera
 driving the other way sees nothing it was taught). The route's edges, in
 the direction of travel, make one path in the ``map`` frame that the robot
 follows with pure pursuit from the image-MCL estimate (the "odometry
-between nodes" of the paper, corrected by every image). A route node is
+between nodes" of the paper, corrected by every image); where the lidar
+sees the follower's arc blocked, the dynamic window (:mod:`toponav.control.dwa`,
+the metric method's) picks the closest clear arc, the paper's local planner. A route node is
 **reached** when the view's similarity to the node's key image exceeds
 ``reach_similarity`` (0.8, the paper's) with the estimate within
 ``reach_radius`` of it, or when the estimate comes within ``pass_radius``; the
@@ -32,8 +34,10 @@ from typing import Any
 
 import numpy as np
 
+from toponav.control.dwa import DWAConfig, DynamicWindow
 from toponav.control.follower import PurePursuit, PurePursuitConfig
 from toponav.core.errors import ConfigError, NoRoute
+from toponav.core.se2 import inverse, transform_points
 from toponav.core.types import Command, NavState, NavStatus, Observation, RobotSpec
 from toponav.localization.confidence import LocalizerState
 from toponav.localization.image_mcl import ImageMCL, ImageMCLConfig
@@ -160,6 +164,8 @@ class ImageMCLNavigator(Navigator):
         self.extractor = FeatureExtractor(feature_config(config.map_config()), camera_model(robot.camera))
         self.map: VisualMap | None = None
         self.pf: ImageMCL | None = None
+        self._dwa = DynamicWindow(DWAConfig(clear_time=0.5, squeeze_margin=0.03), robot)
+        self._last_cmd = Command()
 
     # -- setup --------------------------------------------------------------------------------------
     def reset(self, prior: Prior, start: StartHint, goal: Goal) -> None:
@@ -278,10 +284,16 @@ class ImageMCLNavigator(Navigator):
         if self.watchdog.stuck(obs.t, est):
             self._status = NavStatus.failed(self.watchdog.reason())
             return Command()
-        cmd, reached, _ = self.pp.compute(est, self.path)
+        preferred, reached, carrot = self.pp.compute(est, self.path)
         if reached:
             self._status = NavStatus.succeeded()
             return Command()
+        if obs.scan is None:
+            return preferred
+        # the local planner: the follower's command where its arc is clear, else the best clear one
+        carrot_base = transform_points(inverse(est), np.asarray(carrot, dtype=np.float64)[None, :])[0]
+        cmd = self._dwa.compute(self._last_cmd.v, self._last_cmd.w, carrot_base, obs.scan.points_base(), preferred)
+        self._last_cmd = cmd
         return cmd
 
     # -- read-out -----------------------------------------------------------------------------------

@@ -41,8 +41,6 @@ def plot_visual_map(vmap, run, path: str | Path, *, grid=None, title: str | None
     if grid is not None:
         _floor(ax, grid)
     ax.plot(xy[:, 0], xy[:, 1], "-", color="tab:blue", lw=1.2, alpha=0.7, label="true path" if truth else "odometry")
-    if truth:
-        ax.plot(run.odom[:, 0], run.odom[:, 1], ":", color="0.4", lw=0.8, label="odometry (map frame)")
     tm = vmap.topomap
     ids = tm.node_ids
     frame = {n: int(tm.node(n).attrs["frame"]) for n in ids}
@@ -109,17 +107,21 @@ def plot_bench(doc: dict, out: Path) -> list[Path]:
         paths.append(_save(fig, out / "image-mcl-B.png"))
     c = [r for r in res if r["experiment"] == "C" and r.get("paths")]
     if c:
-        fig, axes = plt.subplots(1, len(c), figsize=(6 * len(c), 4.5), squeeze=False)
-        for ax, r in zip(axes[0], c):
+        fig, axes = plt.subplots(len(c), 1, figsize=(10, 2.8 * len(c)), squeeze=False)
+        for ax, r in zip(axes[:, 0], c):
             if r.get("taught"):
                 t = np.asarray(r["taught"])
-                ax.plot(t[:, 0], t[:, 1], "-", color="0.3", lw=2.5, alpha=0.4, label="taught path")
+                ax.plot(t[:, 0], t[:, 1], "-", color="0.3", lw=3.0, alpha=0.35, label="taught path")
             for k, pth in enumerate(r["paths"]):
                 p = np.asarray(pth)
-                ax.plot(p[:, 0], p[:, 1], lw=0.8, alpha=0.7, label="runs" if k == 0 else None)
-            ax.set_aspect("equal")
-            ax.set_title(f"C · {r['world']} · {r['method']} · success {100 * r['success_rate']:.0f} %")
-            ax.legend(fontsize=7)
+                ax.plot(p[:, 0], p[:, 1], lw=0.8, alpha=0.7, label="runs (true paths)" if k == 0 else None)
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.set_title(f"C · {r['world']} · {r['method']} · success {100 * r['success_rate']:.0f} % of {r['tasks']}"
+                         f" tasks · largest deviation at turns {r['deviation_at_turns_m_max']:.2f} m", fontsize=9)
+            ax.set_xlabel("x [m]")
+            ax.set_ylabel("y [m]")
+            ax.legend(fontsize=7, loc="best")
+        fig.tight_layout()
         paths.append(_save(fig, out / "image-mcl-C.png"))
     return paths
 
