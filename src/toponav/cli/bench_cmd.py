@@ -2,7 +2,7 @@
 
 ::
 
-    toponav bench perf [--quick] [--only raycast,mcl,...] [--json OUT] [--markdown OUT.md]
+    toponav bench perf [--quick] [--only raycast,mcl,image-mcl,...] [--json OUT] [--markdown OUT.md]
     toponav bench sketch [--worlds office-loop,willow-garage] [--trials 10] [--quick] [--out DIR] [--json OUT]
                          [--executor local|ray[:ADDRESS]]
     toponav bench floorplan [--worlds hospital-section,...] [--trials 10] [--quick] [--workers N] [--out DIR]
@@ -104,7 +104,7 @@ def perf(
     tiny: Annotated[bool, typer.Option("--tiny", hidden=True, help="Toy sizes: only checks that it all runs.")] = False,
     only: Annotated[
         str | None,
-        typer.Option("--only", help="Comma-separated benchmarks: raycast,mcl,field,route,grid,sim,teach,demo."),
+        typer.Option("--only", help="Comma-separated benchmarks: raycast,mcl,field,route,grid,sim,teach,image-mcl,demo."),
     ] = None,
     json_out: Annotated[Path | None, typer.Option("--json", help="Write the results here (JSON).")] = None,
     markdown: Annotated[

@@ -55,6 +55,8 @@ FRONT_CAMERA = CameraSpec(kind="pinhole", n_cameras=1, hfov_deg=60.0, width=160,
 CAMERA_EVERY = 5
 """A frame every this many 0.1 s simulator steps (2 Hz)."""
 SUCCESS_RADIUS = 0.5
+B_LENGTH = 25.0
+"""Experiment B: metres of the query drive each global start runs along."""
 TIME_LIMIT_S = 400.0
 WORLDS: dict[str, dict[str, Any]] = {
     "office-comb": {"route": ["office-104", "corridor-east-end", "office-104"], "room": "office-104",
@@ -163,6 +165,7 @@ def experiment_b(ctx: dict[str, Any], world: str, trials: int, length: float = 2
     if s[-1] < length + 1.0:
         raise ConfigError(f"{world}: the query drive ({s[-1]:.0f} m) is shorter than a trial ({length:.0f} m)")
     starts = np.searchsorted(s, np.linspace(0.0, s[-1] - length, trials))
+    by = min(10.0, length / 2.0)  # 10 m (a shorter trial, as in the tests, judges at its middle)
     at10, after, traces = [], [], []
     for t, k0 in enumerate(starts):
         pf = ImageMCL(vmap, ImageMCLConfig(), make_rng(1000 + t))
@@ -177,13 +180,13 @@ def experiment_b(ctx: dict[str, Any], world: str, trials: int, length: float = 2
             d_tr.append(d)
             e_tr.append(float(np.hypot(*(est - q.truth[k, :2]))))
         d_a, e_a = np.array(d_tr), np.array(e_tr)
-        at10.append(float(e_a[np.searchsorted(d_a, 10.0)]))
-        after.extend(e_a[d_a > 10.0].tolist())
+        at10.append(float(e_a[min(int(np.searchsorted(d_a, by)), len(e_a) - 1)]))
+        after.extend(e_a[d_a > by].tolist())
         traces.append({"distance": np.round(d_a, 3).tolist(), "error": np.round(e_a, 4).tolist()})
     at10_a, after_a = np.array(at10), np.array(after)
     return {
         "experiment": "B", "world": world, "condition": "same-light", "method": "image-mcl", "trials": int(trials),
-        "trial_length_m": length,
+        "trial_length_m": length, "judged_at_m": by,
         "found_within_10m_rate": round(float(np.mean(at10_a < 0.5)), 4),
         "error_at_10m_median_m": round(float(np.median(at10_a)), 4),
         "error_at_10m_max_m": round(float(at10_a.max()), 4),
@@ -390,7 +393,7 @@ def run_bench(
                 results.extend(experiment_a(ctxs[w], w, conditions, descriptors))
             if "B" in experiments:
                 progress(f"{w}: B ({b_trials} global starts)")
-                results.append(experiment_b(ctxs[w], w, b_trials))
+                results.append(experiment_b(ctxs[w], w, b_trials, B_LENGTH))
     if "C" in experiments:
         progress(f"C: {len(worlds) * len(methods) * c_trials} trials of 2 tasks")
         results.extend(experiment_c(ctxs, worlds, methods, c_trials, workers, on_trial))

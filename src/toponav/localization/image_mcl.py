@@ -167,12 +167,16 @@ class ImageMeasurement:
     def retrieve(self, features: Features) -> Retrieval:
         return self.map.database.retrieve(features, int(self.config.top_k), self._rng)
 
-    def observe(self, features: Features) -> ImageObservation | None:
+    def observe(self, features: Features | ImageObservation) -> ImageObservation | None:
         """The view's top retrievals, or None when the best is below ``min_similarity``.
 
         Each retrieved image's pose, with its heading turned by the bearing change of its verified
-        matches, is where the view says the robot stands and faces.
+        matches, is where the view says the robot stands and faces. An :class:`ImageObservation`
+        (a retrieval made already) is taken as it is.
         """
+        if isinstance(features, ImageObservation):
+            self.last = features
+            return features
         r = self.retrieve(features)
         keep = r.similarity >= self.config.min_similarity
         if not keep.any():

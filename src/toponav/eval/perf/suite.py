@@ -12,7 +12,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from toponav.eval.perf import demo, field, grid, mcl, raycast, route, sim, teach
+from toponav.eval.perf import demo, field, grid, image_mcl, mcl, raycast, route, sim, teach
 from toponav.eval.perf._harness import PROFILES, Profile, Result, all_threads, dist_version
 
 BENCHMARKS: dict[str, Callable[..., list[Result]]] = {
@@ -23,6 +23,7 @@ BENCHMARKS: dict[str, Callable[..., list[Result]]] = {
     "grid": grid.run,
     "sim": sim.run,
     "teach": teach.run,
+    "image-mcl": image_mcl.run,
     "demo": demo.run,
 }
 """The benchmarks in the order they run: name -> ``run(profile, progress) -> [Result]``."""
