@@ -58,8 +58,9 @@ def test_bench_json_schema(tmp_path, capsys, monkeypatch):
     """All three experiments on a short route of office-loop (the real sizes are the benchmark's)."""
     import toponav.eval.image_mcl_bench as bench
 
-    monkeypatch.setattr(bench, "WORLDS", {"office-loop": {"route": ["meeting-a", "corridor-southwest", "meeting-a"],
-                                                          "room": "meeting-a", "end": "corridor-southwest"}})  # fmt: skip
+    route = ["meeting-a", "corridor-southwest", "meeting-a"]
+    short = {"route": route, "room": "meeting-a", "end": "corridor-southwest"}
+    monkeypatch.setattr(bench, "WORLDS", {"office-loop": short})
     monkeypatch.setattr(bench, "B_LENGTH", 2.0)
     out, js = tmp_path / "bench", tmp_path / "res.json"
     rc = cli_main.main(["bench", "image-mcl", "--worlds", "office-loop", "--conditions", "daylight", "--trials", "1",

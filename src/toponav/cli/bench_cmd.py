@@ -104,7 +104,9 @@ def perf(
     tiny: Annotated[bool, typer.Option("--tiny", hidden=True, help="Toy sizes: only checks that it all runs.")] = False,
     only: Annotated[
         str | None,
-        typer.Option("--only", help="Comma-separated benchmarks: raycast,mcl,field,route,grid,sim,teach,image-mcl,demo."),
+        typer.Option(
+            "--only", help="Comma-separated benchmarks: raycast,mcl,field,route,grid,sim,teach,image-mcl,demo."
+        ),
     ] = None,
     json_out: Annotated[Path | None, typer.Option("--json", help="Write the results here (JSON).")] = None,
     markdown: Annotated[

@@ -33,7 +33,9 @@ console = make_console()
 
 
 def build_visual_cmd(
-    run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="Teach-run folder (toponav teach / teach-import).")],
+    run_dir: Annotated[
+        Path, typer.Argument(metavar="RUN_DIR", help="Teach-run folder (toponav teach / teach-import).")
+    ],
     out: Annotated[Path, typer.Option("-o", "--out", help="Map JSON to write (the image database goes beside it).")],
     png: Annotated[Path | None, typer.Option(help="Draw the nodes over the run's true path here.")] = None,
     world: Annotated[Path | None, typer.Option(help="World map YAML drawn under the --png picture.")] = None,
@@ -173,9 +175,16 @@ def bench_image_mcl_cmd(
     from toponav.viz.image_mcl import plot_bench
 
     # the folder is replaced as a whole; the teach runs and maps of earlier runs are kept (a cache)
-    with output_dir(out, "--out", keep=tuple(WORLDS)) as tmp, Progress(
-        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console
-    ) as progress:
+    with (
+        output_dir(out, "--out", keep=tuple(WORLDS)) as tmp,
+        Progress(
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            console=console,
+        ) as progress,
+    ):
         bar = progress.add_task("bench image-mcl C", total=len(ws) * len(ms) * trials if "C" in ex else 0)
         doc = run_bench(tmp, experiments=ex, worlds=ws, conditions=names(conditions), methods=ms,
                         b_trials=b_trials, c_trials=trials, workers=workers or default_workers(),

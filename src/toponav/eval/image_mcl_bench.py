@@ -148,8 +148,16 @@ def experiment_a(ctx: dict[str, Any], world: str, conditions: Sequence[str], des
             imgs = [cam.render(q.truth[int(f)]) for f in qf]
             feats = [fx(im) for im in imgs]
         sets.append(QuerySet(cond, imgs, q.truth[qf, :2], feats))
-    res = evaluate_retrieval(ref_images, vmap.truth[:, :2], sets, make_rng(0), camera=camera_model(FRONT_CAMERA),
-                             config=RetrievalConfig(), descriptors=list(descriptors), ref_features=ref_feats)  # fmt: skip
+    res = evaluate_retrieval(
+        ref_images,
+        vmap.truth[:, :2],
+        sets,
+        make_rng(0),
+        camera=camera_model(FRONT_CAMERA),
+        config=RetrievalConfig(),
+        descriptors=list(descriptors),
+        ref_features=ref_feats,
+    )
     return [{"experiment": "A", "world": world, "condition": r.query, "descriptor": r.descriptor,
              "top1_accuracy": round(r.top1_accuracy, 4), "n_reference": r.n_reference, "n_queries": r.n_queries,
              "query_ms": round(r.query_ms, 3)} for r in res]  # fmt: skip
@@ -213,7 +221,9 @@ def scenario_doc(method: str, world: str, world_yaml: Path, run_dir: Path, place
     }
     if method == "metric":
         doc["prior"] = {"kind": "grid", "map": str(world_yaml)}
-        doc["places"] = {n: {"prior": [float(v) for v in places[n]], "world": [float(v) for v in places[n]]} for n in names}
+        doc["places"] = {
+            n: {"prior": [float(v) for v in places[n]], "world": [float(v) for v in places[n]]} for n in names
+        }
         doc["robot"] = {"radius": 0.25}
     else:
         cam = {k: v for k, v in FRONT_CAMERA.__dict__.items() if k in ("kind", "n_cameras", "hfov_deg", "width",

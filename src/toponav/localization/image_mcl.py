@@ -42,8 +42,8 @@ from toponav.localization.confidence import ConfidenceConfig, LocalizerState
 from toponav.localization.mcl import OdometryMotion
 from toponav.localization.particle_filter import ParticleFilter
 from toponav.localization.visual_map import VisualMap
-from toponav.vision.features import Features
 from toponav.vision.coarse_to_fine import Retrieval
+from toponav.vision.features import Features
 
 KERNELS = ("gaussian", "linear")
 

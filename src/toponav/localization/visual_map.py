@@ -162,9 +162,8 @@ class VisualMap:
             "truth": None if self.truth is None else np.round(self.truth, 6).tolist(),
         }
         if self.camera is not None:
-            from dataclasses import asdict
-
             import json
+            from dataclasses import asdict
 
             tm.attrs["camera"] = json.loads(json.dumps(asdict(self.camera)))
         self.database.save(npz)
@@ -334,5 +333,15 @@ def build_visual_map(
                      run.camera)  # fmt: skip
 
 
-__all__ = ["VISIT", "VisualMap", "base_name", "distinct_visits", "VisualMapConfig", "build_visual_map", "database_path", "feature_config", "image_frames",
-           "run_features"]  # fmt: skip
+__all__ = [
+    "VISIT",
+    "VisualMap",
+    "VisualMapConfig",
+    "base_name",
+    "build_visual_map",
+    "database_path",
+    "distinct_visits",
+    "feature_config",
+    "image_frames",
+    "run_features",
+]

@@ -235,9 +235,17 @@ class ImageDatabase:
             "vectors": self.db.vectors,
             "counts": np.array([len(f) for f in self.features], dtype=np.int64),
             "feature_kind": np.array(self.features[0].kind),
-            "config": np.array([self.config.shortlist, self.config.ratio, self.config.ransac.threshold,
-                                self.config.ransac.iterations, self.config.ransac.min_inliers,
-                                self.config.half_inliers], dtype=np.float64),  # fmt: skip
+            "config": np.array(
+                [
+                    self.config.shortlist,
+                    self.config.ratio,
+                    self.config.ransac.threshold,
+                    self.config.ransac.iterations,
+                    self.config.ransac.min_inliers,
+                    self.config.half_inliers,
+                ],
+                dtype=np.float64,
+            ),  # fmt: skip
         }
         if self.encoder.pca is not None:
             arrays.update(mean=self.encoder.pca.mean, components=self.encoder.pca.components,

@@ -116,8 +116,11 @@ def plot_bench(doc: dict, out: Path) -> list[Path]:
                 p = np.asarray(pth)
                 ax.plot(p[:, 0], p[:, 1], lw=0.8, alpha=0.7, label="runs (true paths)" if k == 0 else None)
             ax.set_aspect("equal", adjustable="datalim")
-            ax.set_title(f"C · {r['world']} · {r['method']} · success {100 * r['success_rate']:.0f} % of {r['tasks']}"
-                         f" tasks · largest deviation at turns {r['deviation_at_turns_m_max']:.2f} m", fontsize=9)
+            ax.set_title(
+                f"C · {r['world']} · {r['method']} · success {100 * r['success_rate']:.0f} % of {r['tasks']}"
+                f" tasks · largest deviation at turns {r['deviation_at_turns_m_max']:.2f} m",
+                fontsize=9,
+            )
             ax.set_xlabel("x [m]")
             ax.set_ylabel("y [m]")
             ax.legend(fontsize=7, loc="best")
