@@ -55,11 +55,12 @@ def test_retrieval_reports_every_descriptor(dataset, tmp_path):
     doc = json.loads(out.read_text())
     rows = doc["results"]
     assert {(r["query"], r["descriptor"]) for r in rows} == {
-        (q, d) for q in ("query", "query-daylight") for d in ("bow", "fourier", "vlad")
+        (q, d) for q in ("query", "query-daylight") for d in ("bow", "fourier", "vlad", "c2f")
     }
     acc = {(r["query"], r["descriptor"]): r["top1_accuracy"] for r in rows}
     assert max(acc[("query", d)] for d in ("bow", "fourier", "vlad")) >= 0.9
     assert max(acc[("query-daylight", d)] for d in ("bow", "fourier", "vlad")) >= 0.8
+    assert acc[("query-daylight", "c2f")] >= acc[("query-daylight", "vlad")]  # re-ranking its shortlist
     assert all(r["query_ms"] >= 0 and r["n_queries"] > 20 for r in rows)
 
 

@@ -56,14 +56,15 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
     qf = [f for f in query_run.features if len(f)]
     pick = np.linspace(0, len(qf) - 1, repeats).astype(int)
     rng = np.random.default_rng(0)
-    q_times, u_times, full_times = [], [], []
+    q_times, u_times, full_times, q_cpu, u_cpu = [], [], [], [], []
     progress(f"image-mcl: {repeats} queries against {n_images} images")
     with threads(1), _one_blas_thread():
         big.retrieve(qf[0], 5, rng)  # warm-up
         for i in pick:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             big.retrieve(qf[i], 5, rng)
             q_times.append(time.perf_counter() - t0)
+            q_cpu.append(time.thread_time() - c0)
         # the filter: motion, weighing by the retrieval, resampling, estimate; retrieval timed apart
         small = VisualMap(vmap.topomap, vmap.database, vmap.poses, vmap.node_index, vmap.frames, vmap.truth)
         pf = ImageMCL(small, ImageMCLConfig(particles=1000, resample_ess_ratio=1.0), np.random.default_rng(0))
@@ -76,11 +77,12 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
             obs = sensor.observe(f)
             if obs is None:
                 continue
-            t1 = time.perf_counter()
+            t1, c1 = time.perf_counter(), time.thread_time()
             pf.update(query_run.odom[k], obs)  # weighs the retrieval just made
             pf.estimate()
             t2 = time.perf_counter()
             if k > 0:
+                u_cpu.append(time.thread_time() - c1)
                 u_times.append(t2 - t1)
                 full_times.append(t2 - t0)
     q_ms = float(np.median(q_times)) * 1e3
@@ -93,7 +95,9 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
             q_ms,
             f"<= {QUERY_GOAL_MS:g} ms (median)",
             q_ms <= QUERY_GOAL_MS,
-            note=f"{len(q_times)} front-camera views; 90th percentile {float(np.percentile(q_times, 90)) * 1e3:.2f} ms",
+            note=f"{len(q_times)} front-camera views; 90th percentile {float(np.percentile(q_times, 90)) * 1e3:.2f}"
+            f" ms; CPU time of the thread {float(np.median(q_cpu)) * 1e3:.2f} ms (median: the figure without other"
+            " jobs' share of the core)",
         ),
         absolute(
             "image-mcl filter update, 1000 particles (motion, weighing, resampling, estimate), 1 thread",
@@ -101,7 +105,8 @@ def run(profile: Profile, progress: Callable[[str], None] = lambda s: None) -> l
             u_ms,
             f"<= {UPDATE_GOAL_MS:g} ms (median)",
             None if u_ms is None else u_ms <= UPDATE_GOAL_MS,
-            note=f"{len(u_times)} updates along a second drive, each resampled; with the retrieval against the "
-            f"map's {len(vmap.database)} images the whole update takes {f_ms:.2f} ms (median)",
+            note=f"{len(u_times)} updates along a second drive, each resampled; CPU time of the thread "
+            f"{float(np.median(u_cpu)) * 1e3 if u_cpu else float('nan'):.2f} ms (median); with the retrieval against"
+            f" the map's {len(vmap.database)} images the whole update takes {f_ms:.2f} ms (median)",
         ),
     ]
