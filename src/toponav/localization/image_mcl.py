@@ -161,11 +161,11 @@ class ImageMeasurement:
     def __init__(self, vmap: VisualMap, config: ImageMCLConfig, rng: np.random.Generator) -> None:
         self.map = vmap
         self.config = config
-        self._rng = rng  # RANSAC's own stream: the filter's draws stay motion, resampling, hooks
+        self.rng = rng  # RANSAC's own stream: the filter's draws stay motion, resampling, hooks
         self.last: ImageObservation | None = None
 
     def retrieve(self, features: Features) -> Retrieval:
-        return self.map.database.retrieve(features, int(self.config.top_k), self._rng)
+        return self.map.database.retrieve(features, int(self.config.top_k), self.rng)
 
     def observe(self, features: Features | ImageObservation) -> ImageObservation | None:
         """The view's top retrievals, or None when the best is below ``min_similarity``.
@@ -282,10 +282,6 @@ class ImageMCL(ParticleFilter):
         self._estimate = None
 
     # -- read-out ---------------------------------------------------------------------------------
-    def update_features(self, odom, features: Features | None) -> bool:
-        """:meth:`update` with a view's features (None: motion only)."""
-        return self.update(odom, features)
-
     def estimate(self) -> np.ndarray:
         """``(3,)`` weighted mean of the posterior's heaviest cluster ``T_map_base``."""
         if self._estimate is not None:

@@ -123,19 +123,19 @@ class ImageMCLNavConfig:
                               sigma_xy=self.sigma_xy, inject_ratio=self.inject_ratio)  # fmt: skip
 
 
-_MAP_CACHE: dict[tuple, VisualMap] = {}
+_MAP_CACHE: dict[tuple, tuple[Any, VisualMap]] = {}
 
 
 def visual_map_for(run, config: VisualMapConfig) -> VisualMap:
     """The visual map of a teach run under ``config``, built once per process (and kept for four runs)."""
     key = (id(run), config)
     got = _MAP_CACHE.get(key)
-    if got is None or got.frames.max() >= len(run):
-        got = build_visual_map(run, np.random.default_rng(0), config)
+    if got is None or got[0] is not run:  # the run itself is kept, so its id is not reused meanwhile
+        got = (run, build_visual_map(run, np.random.default_rng(0), config))
         if len(_MAP_CACHE) >= 4:
             _MAP_CACHE.pop(next(iter(_MAP_CACHE)))
         _MAP_CACHE[key] = got
-    return got
+    return got[1]
 
 
 def directed_graph(tm: TopoMap, reverse_cost: float) -> TopoMap:
@@ -250,7 +250,7 @@ class ImageMCLNavigator(Navigator):
         if d <= self.config.pass_radius:
             return True
         if d <= self.config.reach_radius and features is not None:
-            self._similarity = self.map.database.similarity(features, self.map.key_image(node_id), self.pf.sensor._rng)
+            self._similarity = self.map.database.similarity(features, self.map.key_image(node_id), self.pf.sensor.rng)
             return self._similarity > self.config.reach_similarity
         return False
 
