@@ -60,6 +60,14 @@ def test_plans_the_taught_way(front_run):
     np.testing.assert_allclose(g.edge(e.target, e.source).path, e.path[::-1])
 
 
+def test_gap_centre_aims_between_the_door_posts():
+    from toponav.navigation.image_mcl import gap_centre
+
+    posts = np.array([[0.8, 0.7], [0.8, 0.65], [0.8, -0.3], [0.8, -0.35], [3.0, 0.0]])  # a door off to the left
+    np.testing.assert_allclose(gap_centre(posts, np.array([1.0, 0.0])), [1.0, 0.175])
+    np.testing.assert_allclose(gap_centre(posts[:2], np.array([1.0, 0.0])), [1.0, 0.0])  # one side only
+
+
 def test_needs_a_camera_and_a_teach_prior(front_run):
     with pytest.raises(ConfigError, match="camera"):
         make_navigator("image-mcl", RobotSpec(), {}, np.random.default_rng(0))

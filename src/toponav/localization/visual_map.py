@@ -156,10 +156,10 @@ class VisualMap:
         tm = self.topomap.copy()
         tm.attrs["images"] = {
             "file": npz.name,
-            "poses": np.round(self.poses, 6).tolist(),
+            "poses": self.poses.tolist(),  # full precision: a loaded map weighs exactly as the built one
             "node": self.node_index.astype(int).tolist(),
             "frame": self.frames.astype(int).tolist(),
-            "truth": None if self.truth is None else np.round(self.truth, 6).tolist(),
+            "truth": None if self.truth is None else self.truth.tolist(),
         }
         if self.camera is not None:
             import json

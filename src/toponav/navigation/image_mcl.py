@@ -16,7 +16,9 @@ the direction of travel, make one path in the ``map`` frame that the robot
 follows with pure pursuit from the image-MCL estimate (the "odometry
 between nodes" of the paper, corrected by every image); where the lidar
 sees the follower's arc blocked, the dynamic window (:mod:`toponav.control.dwa`,
-the metric method's) picks the closest clear arc, the paper's local planner. A route node is
+the metric method's) picks the closest clear arc, the paper's local planner;
+blocked for a second (a door the estimate is off-centre in), it aims at the
+middle of the gap ahead (:func:`gap_centre`). A route node is
 **reached** when the view's similarity to the node's key image exceeds
 ``reach_similarity`` (0.8, the paper's) with the estimate within
 ``reach_radius`` of it, or when the estimate comes within ``pass_radius``; the
@@ -138,6 +140,25 @@ def visual_map_for(run, config: VisualMapConfig) -> VisualMap:
     return got[1]
 
 
+def gap_centre(points_base: np.ndarray, target_base: np.ndarray, ahead: tuple[float, float] = (0.1, 1.2),
+               half_width: float = 1.0) -> np.ndarray:  # fmt: skip
+    """``target_base`` moved sideways to the middle of the gap the scan ``points_base`` ``(M, 2)`` leave ahead.
+
+    The gap is bounded by the nearest points left and right of the robot's
+    axis between ``ahead`` [m] in front of it and within ``half_width`` [m]
+    of it; the target keeps its distance ahead (at least 0.5 m). Without
+    points on both sides the target is returned unchanged.
+    """
+    p = np.asarray(points_base, dtype=np.float64).reshape(-1, 2)
+    t = np.asarray(target_base, dtype=np.float64)[:2]
+    p = p[np.all(np.isfinite(p), axis=1)]
+    near = p[(p[:, 0] > ahead[0]) & (p[:, 0] < ahead[1]) & (np.abs(p[:, 1]) < half_width)]
+    left, right = near[near[:, 1] > 0, 1], near[near[:, 1] < 0, 1]
+    if left.size == 0 or right.size == 0:
+        return t
+    return np.array([max(float(t[0]), 0.5), 0.5 * (float(left.min()) + float(right.max()))])
+
+
 def directed_graph(tm: TopoMap, reverse_cost: float) -> TopoMap:
     """A directed copy of ``tm``: each edge the way it was taught at its length, and back at ``reverse_cost`` x."""
     out = TopoMap(directed=True, frame=tm.frame)
@@ -166,6 +187,7 @@ class ImageMCLNavigator(Navigator):
         self.pf: ImageMCL | None = None
         self._dwa = DynamicWindow(DWAConfig(clear_time=0.5, squeeze_margin=0.03), robot)
         self._last_cmd = Command()
+        self._blocked_since: float | None = None
 
     # -- setup --------------------------------------------------------------------------------------
     def reset(self, prior: Prior, start: StartHint, goal: Goal) -> None:
@@ -292,7 +314,15 @@ class ImageMCLNavigator(Navigator):
             return preferred
         # the local planner: the follower's command where its arc is clear, else the best clear one
         carrot_base = transform_points(inverse(est), np.asarray(carrot, dtype=np.float64)[None, :])[0]
-        cmd = self._dwa.compute(self._last_cmd.v, self._last_cmd.w, carrot_base, obs.scan.points_base(), preferred)
+        points = obs.scan.points_base()
+        if self._blocked_since is not None and obs.t - self._blocked_since >= 1.0:
+            # blocked in a gap the estimate is off-centre in (a door): aim at the middle of the gap ahead
+            carrot_base = gap_centre(points, carrot_base)
+        cmd = self._dwa.compute(self._last_cmd.v, self._last_cmd.w, carrot_base, points, preferred)
+        if cmd.v < 0.02:
+            self._blocked_since = obs.t if self._blocked_since is None else self._blocked_since
+        else:
+            self._blocked_since = None
         self._last_cmd = cmd
         return cmd
 
@@ -324,4 +354,4 @@ class ImageMCLNavigator(Navigator):
         return {"spread": float(self.pf.spread), "similarity": float(self._similarity)}
 
 
-__all__ = ["ImageMCLNavConfig", "ImageMCLNavigator", "directed_graph", "visual_map_for"]
+__all__ = ["ImageMCLNavConfig", "ImageMCLNavigator", "directed_graph", "gap_centre", "visual_map_for"]
