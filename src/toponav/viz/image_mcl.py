@@ -96,8 +96,19 @@ def plot_bench(doc: dict, out: Path) -> list[Path]:
     if b:
         fig, axes = plt.subplots(1, len(b), figsize=(5 * len(b), 3.6), squeeze=False)
         for ax, r in zip(axes[0], b):
-            for tr in r.get("traces", []):
-                ax.plot(tr["distance"], tr["error"], lw=0.7, alpha=0.6)
+            traces = r.get("traces", [])
+            for tr in traces:
+                ax.plot(tr["distance"], tr["error"], lw=0.6, alpha=0.45)
+            if traces:
+                top = max(max(tr["distance"]) for tr in traces)
+                bins = np.linspace(0.0, top, 26)
+                d = np.concatenate([tr["distance"] for tr in traces])
+                e = np.concatenate([tr["error"] for tr in traces])
+                k = np.digitize(d, bins)
+                med = [np.median(e[k == i]) if np.any(k == i) else np.nan for i in range(1, len(bins))]
+                ax.plot(0.5 * (bins[1:] + bins[:-1]), med, "k-", lw=2.0, label="median over the starts")
+                ax.legend(fontsize=7, loc="upper right")
+            ax.set_ylim(0.01, None)
             ax.axhline(0.5, color="k", lw=0.8, ls="--")
             ax.axvline(10.0, color="k", lw=0.8, ls=":")
             ax.set_yscale("log")
