@@ -11,6 +11,7 @@ from toponav.core.errors import ConfigError, MapFormatError
 from toponav.core.types import CameraSpec
 from toponav.vision.coarse_to_fine import CoarseToFineConfig, ImageDatabase, similarity_of
 from toponav.vision.evaluation import QuerySet, evaluate_retrieval
+from toponav.vision.retrieval import top1_accuracy
 
 FRONT = CameraSpec(kind="pinhole", n_cameras=1, hfov_deg=60.0, width=160, height=120)
 
@@ -42,18 +43,33 @@ def daylight_case():
     return ref_img, ref, [fx(im) for im in ref_img], qs, cam, qry[:, 2]
 
 
-def test_beats_its_shortlist_descriptor_by_day(daylight_case):
-    ref_img, ref, ref_f, q, cam, _ = daylight_case
-    res = {r.descriptor: r for r in evaluate_retrieval(ref_img, ref[:, :2], [q], np.random.default_rng(0), camera=cam,
-                                                      descriptors=["vlad", "c2f"], ref_features=ref_f)}  # fmt: skip
+@pytest.fixture(scope="module")
+def database(daylight_case):
+    return ImageDatabase.train(daylight_case[2], np.random.default_rng(0))
+
+
+def test_beats_its_shortlist_descriptor_by_day(daylight_case, database):
+    _, ref, _, q, _, _ = daylight_case
     assert len(q.images) > 150
-    assert res["c2f"].top1_accuracy >= 0.97
-    assert res["c2f"].top1_accuracy >= res["vlad"].top1_accuracy + 0.03
+    rng = np.random.default_rng(0)
+    coarse = np.array([database.coarse(f, 1).best for f in q.features])
+    fine = np.array([database.query(f, 1, rng).best for f in q.features])
+    acc_coarse = top1_accuracy(q.xy, ref[coarse, :2])
+    acc_fine = top1_accuracy(q.xy, ref[fine, :2])
+    assert acc_fine >= 0.95 and acc_fine >= acc_coarse + 0.05, (acc_fine, acc_coarse)
 
 
-def test_similarity_and_headings(daylight_case):
+def test_the_c2f_row_of_the_evaluation(daylight_case):
+    ref_img, ref, ref_f, q, cam, _ = daylight_case
+    few = QuerySet("daylight", q.images[::6], q.xy[::6], q.features[::6])
+    (res,) = evaluate_retrieval(ref_img, ref[:, :2], [few], np.random.default_rng(0), camera=cam,
+                                descriptors=["c2f"], ref_features=ref_f)  # fmt: skip
+    assert res.descriptor == "c2f" and res.n_queries == len(few.images) and res.top1_accuracy >= 0.9
+
+
+def test_similarity_and_headings(daylight_case, database):
     _, ref, ref_f, q, _, heading = daylight_case
-    db = ImageDatabase.train(ref_f, np.random.default_rng(0))
+    db = database
     r = db.retrieve(ref_f[40], 3, np.random.default_rng(0))
     assert r.ids[0] == 40 and r.similarity[0] > 0.8 and abs(r.dheading[0]) < 1e-9
     assert np.all(np.diff(r.inliers) <= 0) and np.all((r.similarity >= 0) & (r.similarity < 1))

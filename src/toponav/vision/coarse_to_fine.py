@@ -23,6 +23,7 @@ image's local features, and saves them to one ``.npz`` file.
 
 from __future__ import annotations
 
+import contextlib
 import io
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -37,6 +38,24 @@ from toponav.vision.geometry import RansacConfig, ransac_similarity
 from toponav.vision.retrieval import QueryResult, VectorDatabase, top_k
 from toponav.vision.vlad import PcaWhitening, VladEncoder
 from toponav.vision.vocabulary import Vocabulary
+
+_BLAS: list = []
+
+
+def one_blas_thread():
+    """A context in which BLAS runs on one thread: the products here are small (a few hundred rows), and
+    a multi-threaded BLAS spends ten times longer waking its threads than multiplying, more so on a loaded
+    machine. Costs a few microseconds (one cached ``threadpoolctl`` controller)."""
+    if not _BLAS:
+        try:
+            from threadpoolctl import ThreadpoolController
+
+            _BLAS.append(ThreadpoolController())
+        except ImportError:  # pragma: no cover - threadpoolctl comes with scikit-learn
+            _BLAS.append(None)
+    c = _BLAS[0]
+    return contextlib.nullcontext() if c is None else c.limit(limits=1, user_api="blas")
+
 
 _FEATURE_ARRAYS = ("xy", "size", "angle", "response", "octave", "descriptors", "bearing", "elevation", "angular_size")
 
@@ -202,8 +221,9 @@ class ImageDatabase:
             z = np.zeros(len(short))
             return Retrieval(short.ids, z, z.astype(np.int64), np.full(len(short), np.nan))
         rng = rng if rng is not None else np.random.default_rng(0)
-        short = self.coarse(query, among=among)
-        pairs = [verify_pair(query, self.features[int(i)], rng, self.config) for i in short.ids]
+        with one_blas_thread():
+            short = self.coarse(query, among=among)
+            pairs = [verify_pair(query, self.features[int(i)], rng, self.config) for i in short.ids]
         n = np.array([p[0] for p in pairs], dtype=np.int64)
         # a far landmark in direction phi: bearing phi - theta_query in the query, phi - theta_image in the
         # image, so the bearing change query -> image is theta_query - theta_image
@@ -222,8 +242,9 @@ class ImageDatabase:
     def similarity(self, query: Features, image_id: int, rng: np.random.Generator | None = None) -> float:
         """Similarity of the query to one database image."""
         rng = rng if rng is not None else np.random.default_rng(0)
-        return float(similarity_of(verified_matches(query, self.features[int(image_id)], rng, self.config),
-                                   self.config.half_inliers))  # fmt: skip
+        with one_blas_thread():
+            n = verified_matches(query, self.features[int(image_id)], rng, self.config)
+        return float(similarity_of(n, self.config.half_inliers))
 
     # -- files ----------------------------------------------------------------------------------
     def save(self, path: str | Path) -> None:
