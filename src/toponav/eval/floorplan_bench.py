@@ -32,6 +32,7 @@ methods over the world (truth) and over the plan (belief).
 from __future__ import annotations
 
 import math
+import os
 import zlib
 from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
@@ -72,7 +73,15 @@ ROBOT_RADIUS = 0.25
 
 
 def default_data_dir() -> Path:
-    """``../shared/data`` beside the repository checkout."""
+    """The shared data folder when ``--data`` is not given: ``$TOPONAV_DATA`` when set, else
+    ``../shared/data`` from the working directory when it exists, else ``../shared/data`` beside
+    the source checkout (an editable install run from elsewhere)."""
+    env = os.environ.get("TOPONAV_DATA")
+    if env:
+        return Path(env)
+    here = Path.cwd().parent / "shared" / "data"
+    if here.is_dir():
+        return here
     return Path(__file__).resolve().parents[3].parent / "shared" / "data"
 
 
