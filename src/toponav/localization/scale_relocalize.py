@@ -281,9 +281,7 @@ class ScaleRelocalizer:
         if self.doubting or self._odom is None:
             return False
         est = self.mcl.estimate()
-        mem = self.mcl.memory
-        overall = np.exp(mem.log_scale_sum / mem.scale_count)
-        if np.max(np.abs(np.log(est[3:5] / overall))) > math.log(cfg.scale_doubt):
+        if np.max(np.abs(np.log(est[3:5] / self._overall()))) > math.log(cfg.scale_doubt):
             self.doubt(t, "scale")
             return True
         if len(self.evidence) < cfg.doubt_keyframes:
@@ -306,10 +304,14 @@ class ScaleRelocalizer:
         self.events.append(ScaleRelocEvent(float(t), "doubt", reason))
 
     # -- matching ---------------------------------------------------------------------------
-    def scales(self) -> list[float]:
-        """The lattice of scales [sketch m per true m] now."""
+    def _overall(self) -> np.ndarray:
+        """``(2,)`` the drawing's overall scale per axis (the filter's :class:`ScaleMemory`)."""
         mem = self.mcl.memory
-        overall = math.exp(float(np.mean(mem.log_scale_sum / mem.scale_count)))
+        return np.exp(mem.log_scale_sum / mem.scale_count)
+
+    def scales(self) -> list[float]:
+        """The lattice of scales [sketch m per true m] now: around the geometric mean of both axes."""
+        overall = math.exp(float(np.mean(np.log(self._overall()))))
         return [overall * f for f in self.config.scale_factors]
 
     def step(self, t: float) -> bool:
